@@ -1,0 +1,42 @@
+"""The `silcsim` command: a thin click layer that parses and calls the packages."""
+from __future__ import annotations
+
+import importlib
+import sys
+
+import click
+
+from .. import __version__
+from ..errors import SilcsimError
+
+# (module under silcsim.cli, click command attribute); each module only parses and calls
+_COMMANDS = [
+    ("bench", "bench"),
+    ("specimen_cmd", "specimen"),
+    ("simulate_cmd", "simulate"),
+]
+
+
+class _Group(click.Group):
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except SilcsimError as e:
+            click.echo(f"error: {e}", err=True)
+            sys.exit(2)
+
+
+@click.group(cls=_Group)
+@click.version_option(__version__, prog_name="silcsim")
+def main():
+    """Virtual Short Impact Load Cell tests (bonded-particle DEM)."""
+
+
+for _mod, _attr in _COMMANDS:
+    try:
+        _m = importlib.import_module(f"{__name__}.{_mod}")
+    except ModuleNotFoundError as _e:  # a command module not written yet
+        if _e.name != f"{__name__}.{_mod}":
+            raise
+        continue
+    main.add_command(getattr(_m, _attr))
