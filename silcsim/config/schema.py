@@ -1,0 +1,388 @@
+"""The configuration schema: one table from which the defaults, the validation and
+docs/config.md are all derived.
+
+Each row is a Field: its dotted key, its kind (a physical dimension from
+silcsim.config.units.DIMENSIONS, or int / bool / str / enum / path), the default as
+a user would write it (unit strings allowed), the allowed range or choices, and a one
+line description.  `python -m silcsim.config --write docs/config.md` regenerates the
+documentation.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+from .units import DIMENSIONS, parse_quantity
+
+__all__ = ["Field", "SCHEMA", "SECTIONS", "FIELDS", "DEFAULTS", "PATH_KEYS", "schema_markdown"]
+
+_RANGE = re.compile(r"^\s*([\[(])\s*([-+.\deE]+)\s*,\s*([-+.\deE]+)\s*([\])])\s*$")
+_BOUND = re.compile(r"^\s*(>=|>|<=|<)\s*([-+.\deE]+)\s*$")
+
+
+@dataclass(frozen=True)
+class Field:
+    """One configuration key.
+
+    kind: a dimension name (length, stress, ...), or "int", "bool", "str", "enum",
+    "path".  default: as written in a config file (may carry a unit).  range: "> 0",
+    ">= 1", "(0, 1)", "[0, 1]", "(0, 1]" ... (checked after unit conversion, so
+    in internal units).  nullable: null is a valid value (meaning given in doc).
+    items: for list-valued keys, the required length (0 = any length); repeat: a
+    single value is repeated to that length (e.g. a cube's size)."""
+
+    key: str
+    kind: str
+    default: Any
+    doc: str
+    range: str = ""
+    choices: tuple = ()
+    nullable: bool = False
+    is_list: bool = False
+    items: int = 0
+    repeat: bool = False
+    bounds: tuple = field(default=(None, False, None, False), compare=False, repr=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "bounds", _parse_range(self.range))
+
+    @property
+    def is_quantity(self) -> bool:
+        return self.kind in DIMENSIONS
+
+    @property
+    def section(self) -> str:
+        return self.key.rpartition(".")[0]
+
+    @property
+    def name(self) -> str:
+        return self.key.rpartition(".")[2]
+
+
+def _parse_range(spec: str):
+    """'(0, 1]' -> (lo, lo_open, hi, hi_open); '> 0' -> (0, True, None, False)."""
+    if not spec:
+        return (None, False, None, False)
+    m = _RANGE.match(spec)
+    if m:
+        lb, lo, hi, rb = m.groups()
+        return (float(lo), lb == "(", float(hi), rb == ")")
+    m = _BOUND.match(spec)
+    if m:
+        op, v = m.groups()
+        v = float(v)
+        return {">": (v, True, None, False), ">=": (v, False, None, False),
+                "<": (None, False, v, True), "<=": (None, False, v, False)}[op]
+    raise ValueError(f"bad range spec {spec!r}")
+
+
+F = Field
+
+SECTIONS: dict[str, str] = {
+    "": "Top-level keys.",
+    "specimen": "The rock specimen: its shape and size, or an ESyS-Particle geometry file, "
+                "and how it is packed with bonded spheres.",
+    "specimen.cracks": "Pre-existing planar square micro-cracks (thesis section 7.1); every "
+                       "bond crossing a crack is removed before the test.",
+    "specimen.phases": "Two mineral phases (thesis section 7.2): grains grown from random seed "
+                       "particles; whole grains join the weak (valuable) phase until its "
+                       "volume share reaches the grade.",
+    "material": "Bond (beam) parameters of the specimen, also used for the frictional "
+                "contacts between unbonded spheres.",
+    "rod": "The instrumented rod: the plane y = 0 the specimen rests on; its force is the "
+           "measured signal.",
+    "ball": "The impactor (steel ball), centred above the specimen on x = z = 0.",
+    "run": "Time stepping and when to stop.",
+    "analysis": "Post-processing of the rod-force signal.",
+    "output": "What is written besides the summary table.",
+    "platens": "Virtual UCS / direct-tension tests only (experiment: ucs or tension): "
+               "the two loading platens.",
+}
+
+SCHEMA: tuple[Field, ...] = (
+    # ---- top level
+    F("experiment", "enum", "silc", "which virtual test to run: the impact test, or a "
+      "calibration test (uniaxial compression / direct tension between platens)",
+      choices=("silc", "ucs", "tension")),
+    F("name", "str", None, "free label copied into the results (null: none)", nullable=True),
+    # ---- specimen
+    F("specimen.shape", "enum", "cylinder", "specimen geometry (mesh: a closed STL/OBJ "
+      "surface); ignored when from_geo is given",
+      choices=("box", "cylinder", "sphere", "mesh")),
+    F("specimen.diameter", "length", "10 mm", "diameter of a cylinder or sphere", range="> 0"),
+    F("specimen.length", "length", "10 mm", "length of a cylinder along its axis", range="> 0"),
+    F("specimen.axis", "enum", "z", "cylinder axis; SILC cylinders lie on their side (x or z)",
+      choices=("x", "y", "z")),
+    F("specimen.size", "length", None, "box edge lengths [x, y, z]; one value gives a cube; "
+      "required for shape: box", range="> 0", nullable=True, is_list=True, items=3,
+      repeat=True),
+    F("specimen.mesh", "path", None, "closed triangulated surface (STL/OBJ), required for "
+      "shape: mesh; relative to the config file", nullable=True),
+    F("specimen.from_geo", "path", None, "use this ESyS-Particle .geo specimen exactly as the "
+      "file places it (its spheres and bonds) instead of packing; relative to the config "
+      "file", nullable=True),
+    F("specimen.resolution", "dimensionless", 0.032, "model resolution Rmax / L (L: the "
+      "specimen's length or diameter); smaller is finer", range="(0, 1)"),
+    F("specimen.radius_ratio", "dimensionless", 4, "Rmax / Rmin of the packing", range=">= 1"),
+    F("specimen.r_max", "length", None, "explicit largest sphere radius, overriding "
+      "resolution (null: resolution x L)", range="> 0", nullable=True),
+    F("specimen.r_min", "length", None, "explicit smallest sphere radius (null: "
+      "r_max / radius_ratio)", range="> 0", nullable=True),
+    F("specimen.seed", "int", 0, "random seed of the packing (and of cracks and phases "
+      "unless they have their own)", range=">= 0"),
+    F("specimen.bond_tolerance", "length", "1e-5 mm", "spheres closer than this gap are "
+      "bonded", range=">= 0"),
+    F("specimen.rod_tag_distance", "dimensionless", 2.5, "spheres whose surface lies within "
+      "this many Rmax of the rod get the rod tag (ESyS tag 2)", range="> 0"),
+    F("specimen.cracks.count", "int", 0, "number of cracks", range=">= 0"),
+    F("specimen.cracks.side_min", "length", "1.0 mm", "smallest crack side", range="> 0"),
+    F("specimen.cracks.side_max", "length", "1.8 mm", "largest crack side (sides are uniform "
+      "between the two)", range="> 0"),
+    F("specimen.cracks.seed", "int", None, "seed of the crack placement (null: derived from "
+      "specimen.seed)", range=">= 0", nullable=True),
+    F("specimen.phases.grade", "dimensionless", 0.0, "volume fraction of the weak phase "
+      "(0 = homogeneous); '25 %' is accepted", range="[0, 1]"),
+    F("specimen.phases.grains", "int", 300, "number of grains (seed particles)", range=">= 1"),
+    F("specimen.phases.weak_factor", "dimensionless", 0.5, "the weak phase's Young's modulus "
+      "and cohesion as a multiple of the strong phase's (bonds inside the weak phase and "
+      "across the boundary)", range="> 0"),
+    F("specimen.phases.seed", "int", None, "seed of the grain layout (null: derived from "
+      "specimen.seed)", range=">= 0", nullable=True),
+    # ---- material
+    F("material.youngs_modulus", "stress", "3.35 GPa", "beam Young's modulus Yb", range="> 0"),
+    F("material.poisson_ratio", "dimensionless", 0.25, "beam Poisson's ratio nu_b "
+      "(G = Yb / (2 (1 + nu_b)); the calibration sweep goes up to 0.9)", range="(-1, 1)"),
+    F("material.cohesion", "stress", "37.2 MPa", "beam cohesive strength Cb", range="> 0"),
+    F("material.tan_angle", "dimensionless", 1.0, "tangent of the beam's internal friction "
+      "angle (Mohr-Coulomb)", range="> 0"),
+    F("material.friction", "dimensionless", 0.6, "(static) friction coefficient of "
+      "unbonded contacts", range=">= 0"),
+    F("material.friction_dynamic", "dimensionless", None, "sliding friction coefficient "
+      "(null: same as friction)", range=">= 0", nullable=True),
+    F("material.density", "density", "1.6e-3 g/mm^3", "particle density", range="> 0"),
+    F("gravity", "acceleration", "9.81 m/s^2", "magnitude of gravity; it acts along -y",
+      range=">= 0"),
+    # ---- rod
+    F("rod.stiffness_factor", "dimensionless", 0.1, "rod spring k = factor x Yb x pi x r "
+      "per sphere", range="> 0"),
+    F("rod.bond_distance", "dimensionless", 2.5, "spheres whose centre lies within this "
+      "many Rmax of the rod are glued to it", range=">= 0"),
+    F("rod.contact", "bool", True, "the other spheres meet the rod through a repulsive "
+      "contact of the same stiffness (ESyS had none: false)"),
+    F("rod.esys_rebond", "bool", False, "ESyS behaviour: re-pick the glued set among tagged "
+      "spheres at every neighbour-list rebuild (SPEC 3.4); for comparisons with ESyS"),
+    # ---- ball
+    F("ball.mode", "enum", "kinematic", "kinematic: moved at constant speed (as in the "
+      "thesis); dynamic: a free rigid ball of the given mass under gravity and contact forces",
+      choices=("kinematic", "dynamic")),
+    F("ball.radius", "length", "25.4 mm", "ball radius", range="> 0"),
+    F("ball.mass", "mass", "535.25 g", "ball mass (dynamic mode)", range="> 0"),
+    F("ball.drop_height", "length", "100 mm", "drop height h; impact speed sqrt(2 g h)",
+      range=">= 0"),
+    F("ball.speed", "velocity", None, "explicit impact speed, overriding drop_height "
+      "(null: sqrt(2 g h))", range="> 0", nullable=True),
+    F("ball.gap", "length", "0.2 mm", "initial gap between the ball and the top of the "
+      "specimen", range=">= 0"),
+    F("ball.stiffness_factor", "dimensionless", 4.0, "ball contact k = factor x Yb x pi x r "
+      "per sphere", range="> 0"),
+    F("ball.ramp_steps", "int", 1000, "kinematic mode: steps over which the speed ramps up "
+      "linearly from 0", range=">= 0"),
+    # ---- run
+    F("run.dt_factor", "dimensionless", 0.2, "time step dt = factor x sqrt((4/3) pi rho "
+      "Rmin^3 / (pi Yb Rmax))", range="(0, 1]"),
+    F("run.dt", "time", None, "explicit time step, overriding dt_factor (null: from "
+      "dt_factor)", range="> 0", nullable=True),
+    F("run.stop", "enum", "adaptive", "fixed: run for duration after first contact; "
+      "adaptive: stop once the fracture is over, duration being the cap",
+      choices=("adaptive", "fixed")),
+    F("run.duration", "time", "0.35 ms", "simulated time after first contact (fixed), or "
+      "its maximum (adaptive)", range="> 0"),
+    F("run.stop_force_fraction", "dimensionless", 0.2, "adaptive stop: rod force has fallen "
+      "below this fraction of its peak ...", range="(0, 1)"),
+    F("run.stop_quiet_time", "time", "0.02 ms", "... and no bond has broken for this long",
+      range=">= 0"),
+    F("run.record_every", "int", 1, "steps between recorded time-series samples",
+      range=">= 1"),
+    F("run.threads", "int", 0, "worker threads (0: all cores)", range=">= 0"),
+    F("run.checkpoint_every", "int", 0, "steps between restart checkpoints (0: none)",
+      range=">= 0"),
+    F("run.skin_factor", "dimensionless", 0.2, "Verlet skin of the neighbour search = "
+      "factor x Rmin", range="> 0"),
+    F("run.max_steps", "int", None, "hard cap on integration steps after the free-flight "
+      "skip (null: none)", range=">= 1", nullable=True),
+    # ---- analysis
+    F("analysis.filter_cutoff", "frequency", "100 kHz", "cut-off of the zero-phase "
+      "Butterworth low-pass applied to the rod force", range="> 0"),
+    F("analysis.filter_order", "int", 4, "order of that filter", range=">= 1"),
+    F("analysis.stiffness_range", "dimensionless", [0.1, 0.5], "stiffness fit window "
+      "[from, to] on the rising branch, as fractions of the peak force", range="[0, 1]",
+      is_list=True, items=2),
+    F("analysis.major_fragment_fraction", "dimensionless", 0.1, "a fragment is major when "
+      "its mass is at least this fraction of the specimen's", range="(0, 1]"),
+    # ---- output
+    F("output.vtk_times", "time", [], "times after first contact at which to write VTK "
+      "snapshots (empty: none)", range=">= 0", is_list=True),
+    F("output.timeseries", "bool", True, "write timeseries.parquet"),
+    # ---- platens (calibration)
+    F("platens.speed", "velocity", "0.25 m/s", "relative speed of the two platens", range="> 0"),
+    F("platens.ramp_steps", "int", 10000, "steps over which the platens accelerate to that "
+      "speed", range=">= 0"),
+    F("platens.bond_distance", "length", "1.5 mm", "spheres within this distance of an end "
+      "are glued to its platen", range=">= 0"),
+)
+
+FIELDS: dict[str, Field] = {f.key: f for f in SCHEMA}
+PATH_KEYS: tuple[str, ...] = tuple(f.key for f in SCHEMA if f.kind == "path")
+
+
+def _check_schema():
+    for f in SCHEMA:
+        assert f.section in SECTIONS, f.key
+        assert f.kind in DIMENSIONS or f.kind in ("int", "bool", "str", "enum", "path"), f.key
+        assert not f.choices or f.kind == "enum", f.key
+        assert f.default is not None or f.nullable, f.key
+
+
+_check_schema()
+
+
+def _internal_default(f: Field):
+    d = f.default
+    if d is None:
+        return None
+    if f.is_quantity:
+        if f.is_list:
+            return [parse_quantity(x, f.kind, f.key) for x in d]
+        return parse_quantity(d, f.kind, f.key)
+    if f.kind == "int":
+        return int(d)
+    return d
+
+
+def _build_defaults() -> dict:
+    out: dict = {}
+    for f in SCHEMA:
+        node = out
+        for part in f.key.split(".")[:-1]:
+            node = node.setdefault(part, {})
+        node[f.name] = _internal_default(f)
+    return out
+
+
+DEFAULTS: dict = _build_defaults()
+
+
+# ---------------------------------------------------------------- documentation
+
+def _md_default(f: Field) -> str:
+    d = f.default
+    if d is None:
+        return "null"
+    if isinstance(d, bool):
+        return "true" if d else "false"
+    if isinstance(d, list):
+        return "[" + ", ".join(str(x) for x in d) + "]"
+    text = str(d)
+    if f.is_quantity and isinstance(d, str):
+        internal = _internal_default(f)
+        unit = DIMENSIONS[f.kind][1].split(" ")[0]
+        if text.split(" ", 1)[-1].strip() != unit:
+            text += f" (= {internal:g} {unit})"
+    return text
+
+
+def _md_type(f: Field) -> str:
+    if f.is_quantity:
+        t = "number" if f.kind == "dimensionless" else f"{f.kind} [{DIMENSIONS[f.kind][1]}]"
+    elif f.kind == "enum":
+        t = " \\| ".join(f"`{c}`" for c in f.choices)
+    else:
+        t = {"int": "integer", "bool": "true/false", "str": "text", "path": "file path"}[f.kind]
+    if f.is_list:
+        t = (f"list of {f.items} x " if f.items else "list of ") + t
+    if f.nullable:
+        t += " or null"
+    return t
+
+
+def schema_markdown() -> str:
+    """docs/config.md, generated from SCHEMA (a test checks the file is up to date)."""
+    lines = [
+        "# silcsim configuration reference",
+        "",
+        "<!-- generated by `python -m silcsim.config --write docs/config.md`"
+        " from silcsim/config/schema.py; do not edit by hand -->",
+        "",
+        "A configuration is one YAML file describing one virtual test. Every key is optional:",
+        "missing keys take the defaults below (the values of the reference thesis's case study).",
+        "Presets live in `configs/`:",
+        "",
+        "| preset | what |",
+        "|---|---|",
+        "| `silc-cylinder-10mm.yaml` | thesis case study: 10 mm cylinder on its side, "
+        "Rmax/L 0.032, Yb 3.35 GPa, Cb 37.2 MPa, 25.4 mm ball from 100 mm |",
+        "| `appendix-cube.yaml` | the thesis's Appendix II cube illustration (10 mm cube, "
+        "Rmin 0.04 / Rmax 0.16 mm, 90 GPa, 200 MPa, 10 mm ball from 250 mm) |",
+        "| `barbosa-vertical-cylinder.yaml`, `barbosa-horizontal-cylinder.yaml`, "
+        "`barbosa-sphere.yaml` | the 3D-printed sandstone specimens of thesis Tables 6.1-6.3 "
+        "(one size each; the files list the others) |",
+        "| `esys-reference.yaml` | the parameters of the ESyS-Particle reference run "
+        "(Rmax/L 0.064, ESyS rod behaviour, fixed 0.35 ms) |",
+        "| `demo.yaml` | a coarse 10 mm cylinder that runs in seconds |",
+        "",
+        "## General rules",
+        "",
+        "- **Units.** Plain numbers are in silcsim's internal units: length mm, time ms, force N,",
+        "  mass g, stress MPa (N/mm^2), density g/mm^3, velocity m/s (= mm/ms), acceleration",
+        "  mm/ms^2, frequency kHz (= 1/ms), energy mJ (= N mm). A string with a unit is",
+        "  converted: `3.35 GPa`, `3.35GPa`, `100 mm`, `0.25 m/s`, `1600 kg/m^3`, `9.81 m/s^2`,",
+        "  `100 kHz`. Units combine with `*`, a space, `/` and powers `^n`; SI prefixes n u m c",
+        "  d k M G apply. A unit of the wrong kind (`youngs_modulus: 10 mm`) is an error.",
+        "  Dimensionless numbers accept a percentage (`grade: 25 %`).",
+        "- **null** means \"not set\" where the table allows it; the description says what is",
+        "  used instead.",
+        "- **base.** `base: other.yaml` at the top level loads that file first (relative to this",
+        "  one) and lays this file's keys over it, section by section; bases may chain.",
+        "- **Paths** (`specimen.mesh`, `specimen.from_geo`, `base`) are relative to the file",
+        "  that names them; on the command line, relative to the working directory.",
+        "- **Overrides.** `--set key.path=value` sets any key; the value is read as YAML",
+        "  (`--set specimen.resolution=0.064`, `--set 'ball.drop_height=50 mm'`,",
+        "  `--set specimen.cracks.count=90`, `--set 'analysis.stiffness_range=[0.2, 0.6]'`).",
+        "- **Errors.** Unknown keys (with a suggestion), wrong types, wrong units, values out of",
+        "  range and missing required combinations stop before anything runs, with one line",
+        "  naming the key.",
+        "",
+        "Rules that involve more than one key:",
+        "",
+        "- `specimen.shape: box` needs `specimen.size`; `shape: mesh` needs `specimen.mesh`",
+        "  (neither is needed with `specimen.from_geo`).",
+        "- `specimen.r_min` may not exceed `specimen.r_max`;",
+        "  `specimen.cracks.side_min` may not exceed `side_max`;",
+        "  `analysis.stiffness_range` must be increasing.",
+        "- A kinematic ball needs a non-zero impact speed: `ball.drop_height > 0` with",
+        "  `gravity > 0`, or `ball.speed`.",
+        "",
+    ]
+    for section, text in SECTIONS.items():
+        fields = [f for f in SCHEMA if f.section == section]
+        title = section or "top level"
+        lines += [f"## {title}", "", text, "",
+                  "| key | type [internal unit] | default | allowed | description |",
+                  "|---|---|---|---|---|"]
+        if not section:
+            lines.append("| `base` | file path | (none) | existing file | another config "
+                         "file to start from; this file's keys are laid over it |")
+        for f in fields:
+            allowed = f.range.replace(" ", "") if f.range else ""
+            if f.kind == "path":
+                allowed = "existing file"
+            lines.append(f"| `{f.key}` | {_md_type(f)} | {_md_default(f)} | {allowed} | "
+                         f"{f.doc.replace('|', '/')} |")
+        lines.append("")
+    lines += ["## Units accepted", "",
+              "| dimension | internal unit | e.g. | other units |", "|---|---|---|---|"]
+    for name, (_dims, internal, example, units) in DIMENSIONS.items():
+        lines.append(f"| {name} | {internal} | `{example}` | {', '.join(units)} |")
+    lines.append("")
+    return "\n".join(lines)

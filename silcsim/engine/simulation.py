@@ -1,0 +1,330 @@
+"""A small Python API around the Numba kernels: build a simulation from arrays, run it."""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numba
+import numpy as np
+import pandas as pd
+
+from ..errors import SimulationError
+from .bonds import L0, bond_constants
+from .neighbours import adjacency
+from .state import (B_VX, B_VY, B_VZ, B_X, B_Y, B_Z, BALL_DYNAMIC, BALL_KINEMATIC, BALL_NONE,
+                    CHANNELS, I_BALL_MODE, I_CONTACTS, I_ROD_CONTACT, I_ROD_REBOND, N_BALL,
+                    N_CH, N_IPRM, N_PRM, P_BALL_M, P_BALL_R, P_BALL_RAMP, P_BALL_V0, P_CNU,
+                    P_CY, P_DT, P_GX, P_GY, P_GZ, P_KE_LIMIT, P_MU_D, P_MU_S, P_RMAX,
+                    P_ROD_BAND, P_SKIN, ST_BLOWUP, Bonds, Contacts, Particles, Walls)
+from .stepper import IS_BROKEN, IS_REBUILD, N_ISTATE, N_SCRATCH, advance, pick_rod_bonded
+
+
+@dataclass
+class Material:
+    """Bond (beam) parameters of one material; contacts use youngs/poisson/friction."""
+    youngs_modulus: float          # N/mm^2
+    poisson_ratio: float = 0.25
+    cohesion: float = 1e30         # N/mm^2
+    tan_angle: float = 1.0
+    friction: float = 0.6
+    friction_dynamic: float | None = None
+
+
+@dataclass
+class Rod:
+    """The rod plane y = 0 (SPEC 3.4). stiffness: k_i = stiffness * pi * r_i (= kw*Y)."""
+    stiffness: float
+    bond_distance: float            # mm: centres within it at t=0 are glued
+    contact: bool = True            # repulsive plane for the others
+    esys_rebond: bool = False       # ESyS: re-pick glued set among tagged at each rebuild
+    tagged: np.ndarray | None = None  # (N,) bool, eligible set for esys_rebond
+
+
+@dataclass
+class Ball:
+    """The spherical impactor (SPEC 3.5). stiffness: k_i = stiffness * pi * r_i (= ksb*Y)."""
+    radius: float
+    centre: tuple
+    stiffness: float
+    mode: str = "kinematic"         # kinematic | dynamic
+    speed: float = 0.0              # impact speed v0 (downward, mm/ms)
+    mass: float = 535.25            # g (dynamic)
+    ramp_steps: int = 1000          # kinematic
+
+
+def time_step(density, r_min, r_max, youngs_modulus, dt_factor=0.2):
+    """ESyS time-step rule: dt = f * sqrt((4/3) pi rho Rmin^3 / (pi Y Rmax))."""
+    return dt_factor * math.sqrt((4.0 / 3.0) * math.pi * density * r_min**3
+                                 / (math.pi * youngs_modulus * r_max))
+
+
+class Simulation:
+    """Bonded-particle DEM simulation (SPEC 3) built from arrays.
+
+    positions (N,3) mm, radii (N,) mm, density g/mm^3 (or masses), bonds (M,2) index
+    pairs, bond_material (M,) indices into `materials`; contacts use `materials[0]` (or
+    `contact_material`). gravity is the magnitude acting along -y (mm/ms^2).
+    """
+
+    def __init__(self, positions, radii, *, density=None, masses=None, bonds=None,
+                 bond_material=None, materials=None, contact_material=None, dt=None,
+                 dt_factor=0.2, gravity=9.81e-3, skin=None, rod: Rod | None = None,
+                 ball: Ball | None = None, velocities=None, angular_velocities=None,
+                 orientations=None, tags=None, contacts=True, record_every=1, threads=0,
+                 ke_limit=math.inf, check_dt=True):
+        x = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3).copy()
+        r = np.ascontiguousarray(radii, dtype=np.float64).ravel().copy()
+        n = len(r)
+        if masses is None:
+            if density is None:
+                raise ValueError("give density or masses")
+            masses = density * 4.0 / 3.0 * np.pi * r**3
+        m = np.ascontiguousarray(masses, dtype=np.float64).ravel().copy()
+        inertia = 0.4 * m * r**2
+        v = np.zeros((n, 3)) if velocities is None else np.array(velocities, dtype=np.float64)
+        w = np.zeros((n, 3)) if angular_velocities is None else np.array(angular_velocities,
+                                                                         dtype=np.float64)
+        q = np.zeros((n, 4)) if orientations is None else np.array(orientations,
+                                                                   dtype=np.float64)
+        if orientations is None:
+            q[:, 0] = 1.0
+        tag = np.ones(n, dtype=np.int32) if tags is None else np.asarray(tags, dtype=np.int32)
+        self.particles = Particles(x, v.reshape(n, 3), q.reshape(n, 4), w.reshape(n, 3), r, m,
+                                   inertia, x.copy(), tag.copy(), np.zeros((n, 3)),
+                                   np.zeros((n, 3)))
+        self.materials = list(materials) if materials else [Material(youngs_modulus=1.0)]
+        cm = contact_material or self.materials[0]
+        self.density = density
+        # bonds: created from the current configuration (D in body frame 1 = world at q = 1)
+        bonds = np.zeros((0, 2), dtype=np.int64) if bonds is None else \
+            np.ascontiguousarray(bonds, dtype=np.int64).reshape(-1, 2)
+        nb = len(bonds)
+        bm = np.zeros(nb, dtype=np.int64) if bond_material is None else \
+            np.asarray(bond_material, dtype=np.int64)
+        bi = bonds[:, 0].copy()
+        bj = bonds[:, 1].copy()
+        D = x[bj] - x[bi]
+        if orientations is not None and nb:
+            from .vec import qrotate_inv  # bonds created on rotated particles
+            D = np.array([qrotate_inv(tuple(q[a]), tuple(d)) for a, d in zip(bi, D)]).reshape(-1, 3)
+        mat = self.materials
+        Y = np.array([mat[k].youngs_modulus for k in bm]) if nb else np.zeros(0)
+        nu = np.array([mat[k].poisson_ratio for k in bm]) if nb else np.zeros(0)
+        C = np.array([mat[k].cohesion for k in bm]) if nb else np.zeros(0)
+        ta = np.array([mat[k].tan_angle for k in bm]) if nb else np.zeros(0)
+        const = bond_constants(D, r[bi], r[bj], Y, nu, C, ta) if nb else np.zeros((0, 11))
+        bptr, bidx, bside = adjacency(n, bi, bj)
+        self.bonds = Bonds(bi, bj, np.ascontiguousarray(D), np.ascontiguousarray(const),
+                           np.ones(nb, dtype=np.uint8), np.zeros(nb), np.zeros(nb),
+                           np.full(nb, -1, dtype=np.int64), np.zeros((nb, 3)), np.zeros((nb, 6)),
+                           bptr, bidx, bside)
+        self.bond_material = bm
+        # walls
+        rod_k = np.zeros(n)
+        rod_bonded = np.zeros(n, dtype=np.uint8)
+        rod_tagged = np.zeros(n, dtype=np.uint8)
+        ball_k = np.zeros(n)
+        self.rod = rod
+        if rod is not None:
+            rod_k = rod.stiffness * np.pi * r
+            if rod.esys_rebond:
+                rod_tagged = (np.ones(n, bool) if rod.tagged is None else
+                              np.asarray(rod.tagged, bool)).astype(np.uint8)
+                pick_rod_bonded(x, rod_tagged, rod.bond_distance, rod_bonded)
+            else:
+                rod_bonded = (x[:, 1] < rod.bond_distance).astype(np.uint8)
+        self.ball = ball
+        ballstate = np.zeros(N_BALL)
+        mode = BALL_NONE
+        if ball is not None:
+            ball_k = ball.stiffness * np.pi * r
+            mode = {"kinematic": BALL_KINEMATIC, "dynamic": BALL_DYNAMIC}[ball.mode]
+            ballstate[B_X], ballstate[B_Y], ballstate[B_Z] = ball.centre
+            ballstate[B_VY] = -ball.speed if mode == BALL_DYNAMIC else 0.0
+        self.walls = Walls(rod_k, rod_bonded, rod_tagged, ball_k)
+        self.ball_state = ballstate
+        rmin, rmax = (float(r.min()), float(r.max())) if n else (1.0, 1.0)
+        if dt is None:
+            if density is None:
+                raise ValueError("give dt or density")
+            dt = time_step(density, rmin, rmax, self.materials[0].youngs_modulus, dt_factor)
+        self.dt = float(dt)
+        self.skin = 0.2 * rmin if skin is None else float(skin)
+        prm = np.zeros(N_PRM)
+        prm[P_DT] = self.dt
+        prm[P_GY] = -gravity
+        prm[P_SKIN] = self.skin
+        prm[P_RMAX] = rmax
+        prm[P_CY] = cm.youngs_modulus
+        prm[P_CNU] = cm.poisson_ratio
+        prm[P_MU_S] = cm.friction
+        prm[P_MU_D] = cm.friction if cm.friction_dynamic is None else cm.friction_dynamic
+        prm[P_KE_LIMIT] = ke_limit
+        if ball is not None:
+            prm[P_BALL_R] = ball.radius
+            prm[P_BALL_M] = ball.mass
+            prm[P_BALL_V0] = ball.speed
+            prm[P_BALL_RAMP] = ball.ramp_steps
+        if rod is not None:
+            prm[P_ROD_BAND] = rod.bond_distance
+        iprm = np.zeros(N_IPRM, dtype=np.int64)
+        iprm[I_BALL_MODE] = mode
+        iprm[I_ROD_CONTACT] = int(rod is not None and rod.contact)
+        iprm[I_ROD_REBOND] = int(rod is not None and rod.esys_rebond)
+        iprm[I_CONTACTS] = int(bool(contacts))
+        self.prm, self.iprm = prm, iprm
+        self.istate = np.zeros(N_ISTATE, dtype=np.int64)
+        self.istate[IS_REBUILD] = 1
+        e = np.zeros(0, dtype=np.int64)
+        self.contacts = Contacts(e, e, e, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 6)),
+                                 np.zeros(0), np.zeros(n + 1, dtype=np.int64), e,
+                                 np.zeros(0, dtype=np.int8), x.copy())
+        self.step = 0
+        self.record_every = int(record_every)
+        self._rec_chunks: list[np.ndarray] = []
+        self._rec = np.zeros((4096, N_CH))
+        self._scratch = np.zeros((n, N_SCRATCH))
+        self.threads = threads
+        if check_dt:
+            self.check_time_step()
+
+    # --- checks ---------------------------------------------------------------------
+    def critical_time_step(self) -> float:
+        """2 sqrt(m / k_sum) over particles, k_sum = bond kr + rod + ball stiffness."""
+        P, B = self.particles, self.bonds
+        k = self.walls.rod_k + self.walls.ball_k
+        if len(B.i):
+            k = k + np.bincount(B.i, B.const[:, 0], len(P.r)) + np.bincount(B.j, B.const[:, 0],
+                                                                            len(P.r))
+        k = np.maximum(k, 1e-300)
+        return float(np.min(2.0 * np.sqrt(P.m / k)))
+
+    def check_time_step(self):
+        dtc = self.critical_time_step()
+        if self.dt > dtc:
+            raise SimulationError(
+                f"run.dt: time step {self.dt:.4g} ms exceeds the stability limit {dtc:.4g} ms "
+                f"of the stiffest spring; lower run.dt_factor (or run.dt)")
+
+    # --- running ----------------------------------------------------------------------
+    def _set_threads(self):
+        if self.threads and self.threads > 0:
+            numba.set_num_threads(min(int(self.threads), numba.config.NUMBA_NUM_THREADS))
+        else:
+            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+    def run(self, nsteps: int) -> None:
+        """Advance nsteps time steps, recording every `record_every` steps."""
+        self._set_threads()
+        left = int(nsteps)
+        while left > 0:
+            status, done, nrec, C = advance(self.particles, self.bonds, self.contacts,
+                                            self.walls, self.ball_state, self.prm, self.iprm,
+                                            self.istate, self.step, left, self._rec,
+                                            self.record_every, 0, self._scratch)
+            self.contacts = C
+            self.step += done
+            left -= done
+            if nrec:
+                self._rec_chunks.append(self._rec[:nrec].copy())
+            if status == ST_BLOWUP:
+                raise SimulationError(
+                    f"simulation blew up at step {self.step} (t = {self.time:.5g} ms): kinetic "
+                    f"energy is not finite or exceeds the limit; lower run.dt_factor")
+
+    def run_until(self, condition: Callable[["Simulation"], bool], max_steps: int,
+                  check_every: int = 500) -> bool:
+        """Run until condition(sim) is true (checked every check_every steps) or max_steps.
+        Returns whether the condition was met."""
+        end = self.step + int(max_steps)
+        while self.step < end:
+            self.run(min(check_every, end - self.step))
+            if condition(self):
+                return True
+        return False
+
+    # --- results ------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self.step * self.dt
+
+    @property
+    def n_bonds(self) -> int:
+        return len(self.bonds.i)
+
+    @property
+    def n_broken(self) -> int:
+        return int(self.istate[IS_BROKEN])
+
+    @property
+    def ball_position(self) -> np.ndarray:
+        return self.ball_state[[B_X, B_Y, B_Z]].copy()
+
+    @property
+    def ball_velocity(self) -> np.ndarray:
+        return self.ball_state[[B_VX, B_VY, B_VZ]].copy()
+
+    def records(self) -> np.ndarray:
+        if not self._rec_chunks:
+            return np.zeros((0, N_CH))
+        if len(self._rec_chunks) > 1:
+            self._rec_chunks = [np.concatenate(self._rec_chunks)]
+        return self._rec_chunks[0]
+
+    def series(self) -> pd.DataFrame:
+        """The recorded per-step series (SPEC 5), units in the column names."""
+        df = pd.DataFrame(self.records(), columns=list(CHANNELS))
+        df["step"] = df["step"].astype(np.int64)
+        df["intact_bonds"] = df["intact_bonds"].astype(np.int64)
+        df["touching_contacts"] = df["touching_contacts"].astype(np.int64)
+        return df
+
+    def total_energy(self, rec: np.ndarray | None = None) -> np.ndarray:
+        """Kinetic + rotational + all elastic + gravity potential (+ ball) per record."""
+        rec = self.records() if rec is None else rec
+        c = {k: i for i, k in enumerate(CHANNELS)}
+        cols = ["kinetic_energy_mJ", "rotational_energy_mJ", "bond_energy_mJ",
+                "contact_energy_mJ", "rod_energy_mJ", "ball_contact_energy_mJ",
+                "gravity_potential_mJ", "ball_kinetic_energy_mJ"]
+        return rec[:, [c[k] for k in cols]].sum(axis=1)
+
+    # --- checkpoints --------------------------------------------------------------------
+    def state_arrays(self) -> dict:
+        """Everything needed to continue bit-identically."""
+        out = {}
+        for prefix, nt in (("p_", self.particles), ("b_", self.bonds), ("c_", self.contacts),
+                           ("w_", self.walls)):
+            for name, arr in zip(nt._fields, nt):
+                out[prefix + name] = arr
+        out.update(ball_state=self.ball_state, prm=self.prm, iprm=self.iprm,
+                   istate=self.istate, step=np.array(self.step), records=self.records(),
+                   bond_material=self.bond_material)
+        return out
+
+    def save_checkpoint(self, path) -> None:
+        """Atomic: written to a temporary name, then renamed."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(tmp, **self.state_arrays())
+        os.replace(tmp, path)
+
+    def load_checkpoint(self, path) -> None:
+        """Restore a state saved by save_checkpoint into this (same-sized) simulation."""
+        with np.load(path) as z:
+            def grab(prefix, nt):
+                return type(nt)(*[np.array(z[prefix + f]) for f in nt._fields])
+            self.particles = grab("p_", self.particles)
+            self.bonds = grab("b_", self.bonds)
+            self.contacts = grab("c_", self.contacts)
+            self.walls = grab("w_", self.walls)
+            self.ball_state = np.array(z["ball_state"])
+            self.prm = np.array(z["prm"])
+            self.iprm = np.array(z["iprm"])
+            self.istate = np.array(z["istate"])
+            self.step = int(z["step"])
+            rec = np.array(z["records"])
+            self._rec_chunks = [rec] if len(rec) else []
+            self.dt = float(self.prm[P_DT])

@@ -1,0 +1,81 @@
+"""Structure-of-arrays state of a simulation (numba-friendly named tuples of arrays)."""
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Particles(NamedTuple):
+    x: np.ndarray        # (N,3) positions, mm
+    v: np.ndarray        # (N,3) velocities, mm/ms
+    q: np.ndarray        # (N,4) orientations (w,x,y,z), body -> world
+    w: np.ndarray        # (N,3) angular velocities, world frame, rad/ms
+    r: np.ndarray        # (N,) radii, mm
+    m: np.ndarray        # (N,) masses, g
+    inertia: np.ndarray  # (N,) moments of inertia 2/5 m r^2, g mm^2
+    x0: np.ndarray       # (N,3) positions at t=0 (rod springs act on displacement since t=0)
+    tag: np.ndarray      # (N,) int32 particle tags
+    F: np.ndarray        # (N,3) total force of the last step
+    M: np.ndarray        # (N,3) total moment of the last step
+
+
+class Bonds(NamedTuple):
+    i: np.ndarray          # (M,) first particle
+    j: np.ndarray          # (M,) second particle
+    D: np.ndarray          # (M,3) bond vector at creation (body frame 1)
+    const: np.ndarray      # (M, N_BOND_CONST) stiffnesses, strengths, L0, lever arms
+    alive: np.ndarray      # (M,) uint8
+    crit: np.ndarray       # (M,) failure criterion n + s of the last step
+    energy: np.ndarray     # (M,) stored energy of the last step
+    break_step: np.ndarray  # (M,) int64 step at which the bond was removed, -1 intact
+    F: np.ndarray          # (M,3) force on i (world)
+    M: np.ndarray          # (M,6) moments on i and j (world)
+    ptr: np.ndarray        # CSR per particle
+    idx: np.ndarray
+    side: np.ndarray
+
+
+class Contacts(NamedTuple):
+    i: np.ndarray       # (K,) candidate pairs i < j sorted by (i, j)
+    j: np.ndarray
+    bond: np.ndarray    # (K,) bond joining the pair or -1
+    T: np.ndarray       # (K,3) tangential spring (history)
+    F: np.ndarray       # (K,3) force on i
+    M: np.ndarray       # (K,6) moments on i and j
+    energy: np.ndarray  # (K,)
+    ptr: np.ndarray     # CSR per particle
+    idx: np.ndarray
+    side: np.ndarray
+    x_build: np.ndarray  # (N,3) positions at the last build
+
+
+class Walls(NamedTuple):
+    rod_k: np.ndarray       # (N,) rod spring/contact stiffness k = kw*pi*r
+    rod_bonded: np.ndarray  # (N,) uint8, currently glued to the rod
+    rod_tagged: np.ndarray  # (N,) uint8, eligible for the rod glue (esys_rebond)
+    ball_k: np.ndarray      # (N,) ball contact stiffness k = ksb*pi*r
+
+
+# float parameters (prm)
+(P_DT, P_GX, P_GY, P_GZ, P_SKIN, P_RMAX, P_CY, P_CNU, P_MU_S, P_MU_D, P_BALL_R, P_BALL_M,
+ P_BALL_V0, P_BALL_RAMP, P_ROD_BAND, P_KE_LIMIT) = range(16)
+N_PRM = 16
+# integer parameters (iprm)
+I_BALL_MODE, I_ROD_CONTACT, I_ROD_REBOND, I_CONTACTS = range(4)
+N_IPRM = 4
+BALL_NONE, BALL_KINEMATIC, BALL_DYNAMIC = 0, 1, 2
+# ball state (ball)
+(B_X, B_Y, B_Z, B_VX, B_VY, B_VZ, B_FX, B_FY, B_FZ, B_WORK, B_Y0) = range(11)
+N_BALL = 11
+
+# recorded channels, in order; column names carry units
+CHANNELS = (
+    "step", "time_ms", "rod_force_N", "ball_force_x_N", "ball_force_N", "ball_force_z_N",
+    "ball_y_mm", "ball_velocity_mm_per_ms", "intact_bonds", "kinetic_energy_mJ",
+    "rotational_energy_mJ", "bond_energy_mJ", "contact_energy_mJ", "rod_energy_mJ",
+    "ball_contact_energy_mJ", "gravity_potential_mJ", "ball_work_mJ", "ball_kinetic_energy_mJ",
+    "touching_contacts",
+)
+N_CH = len(CHANNELS)
+
+# stepper status codes
+ST_DONE, ST_BUFFER_FULL, ST_BLOWUP = 0, 1, 2

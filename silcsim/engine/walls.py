@@ -1,0 +1,36 @@
+"""The rod plane (SPEC 3.4) and the spherical impactor (SPEC 3.5): per-particle forces."""
+import math
+
+from numba import njit
+
+
+@njit(cache=True)
+def rod_force(y, y0, r, k, bonded, contact):
+    """y force of the rod on one particle and its elastic energy.
+
+    Rod-bonded particles: a glue spring k on the normal displacement since t=0
+    (tension and compression); the others: a repulsive contact k*(r - y) when y < r.
+    The rod force (compression positive) is the sum of these y forces.
+    """
+    if bonded:
+        dy = y - y0
+        return -k * dy, 0.5 * k * dy * dy
+    if contact and y < r:
+        pen = r - y
+        return k * pen, 0.5 * k * pen * pen
+    return 0.0, 0.0
+
+
+@njit(cache=True)
+def ball_contact_force(x, r, c, radius, k):
+    """Force of the ball (centre c, radius Rs) on a particle: k*(r - dist) along the
+    outward normal when dist = |x - c| - Rs < r; returns (F, energy)."""
+    d0 = x[0] - c[0]
+    d1 = x[1] - c[1]
+    d2 = x[2] - c[2]
+    dc = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    pen = r - (dc - radius)
+    if pen <= 0.0 or dc == 0.0:
+        return (0.0, 0.0, 0.0), 0.0
+    s = k * pen / dc
+    return (s * d0, s * d1, s * d2), 0.5 * k * pen * pen
