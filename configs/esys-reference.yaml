@@ -54,7 +54,7 @@ run:
   stop: fixed
   duration: 0.35 ms            # ESyS ran to analytic contact + 0.35 ms (39,097 steps)
   skin_factor: 0.2             # verletDist 0.2 Rmin
-  record_every: 10             # the ESyS series were written every 10th step
+  record_every: 1              # the rod force every step (ESyS filtered every-step data)
 
 analysis:
   filter_cutoff: 100 kHz

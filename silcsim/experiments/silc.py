@@ -1,0 +1,289 @@
+"""The virtual SILC test (SPEC 3.4-3.5, 5): a specimen on the rod, a steel ball from above.
+
+    summary = run_silc(cfg, out_dir)
+
+builds the specimen, places the ball (kinematic: ESyS's prescribed, ramped motion;
+dynamic: a rigid ball of mass m_s), skips the free flight analytically, runs to a fixed
+time or until the fracture is over, and writes summary / timeseries / fragments / sieve
+Parquet files (atomically) into out_dir.
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import __version__
+from ..analysis import fragments as fragment_table
+from ..analysis import lowpass, sieve_distribution, silc_measures
+from ..analysis.fragments import fragment_summary, new_fracture_surface_area
+from ..config import config_hash, dump_yaml, flatten
+from ..engine import Ball, Rod, Simulation, time_step
+from ..engine.stepper import kinematic_ball_step
+from ..errors import SilcsimError
+from ..specimen.model import TAG_ROD, Specimen
+from .common import Progress, load_specimen, materials, specimen_mass, write_json, write_parquet
+
+FLIGHT_MARGIN_STEPS = 20   # the run starts this many steps of ball travel before contact
+CHECK_EVERY = 200          # steps between stop checks (aligned to the global step index)
+
+
+def impact_speed(cfg: dict) -> float:
+    """v0 = ball.speed if given, else sqrt(2 g h)."""
+    b = cfg["ball"]
+    if b.get("speed") is not None:
+        return float(b["speed"])
+    return math.sqrt(2.0 * cfg["gravity"] * b["drop_height"])
+
+
+def first_contact_travel(spec: Specimen, centre_y: float, radius: float) -> float:
+    """Distance the ball (moving along -y from x = z = 0) travels before it first
+    touches a sphere."""
+    x, r = spec.positions, spec.radii
+    rho2 = x[:, 0] ** 2 + x[:, 2] ** 2
+    reach = (radius + r) ** 2 - rho2
+    ok = reach > 0
+    if not np.any(ok):
+        raise SilcsimError("ball: the ball (on x = z = 0) misses the specimen; check the "
+                           "specimen placement or ball.radius")
+    s = centre_y - x[ok, 1] - np.sqrt(reach[ok])
+    return float(s.min())
+
+
+def analytic_contact_step(v0: float, dt: float, gap: float, ramp: int) -> int:
+    """ESyS's analytic contact step: the ball has travelled `gap` under the ramp."""
+    d_ramp = v0 * dt * sum(k / float(ramp) for k in range(ramp)) if ramp > 0 else 0.0
+    if d_ramp >= gap:
+        s = 0.0
+        for k in range(ramp):
+            s += v0 * dt * k / ramp
+            if s >= gap:
+                return k + 1
+    return ramp + int(math.ceil((gap - d_ramp) / (v0 * dt)))
+
+
+def nominal_radii(spec: Specimen, spec_cfg: dict) -> tuple[float, float]:
+    """Rmin, Rmax that set dt, the Verlet skin and the rod band: the configured (or
+    packing's nominal) radii, as ESyS uses its generator's, else the extreme radii."""
+    rmin = spec_cfg.get("r_min") or spec.meta.get("r_min") or spec.r_min
+    rmax = spec_cfg.get("r_max") or spec.meta.get("r_max") or spec.r_max
+    if spec_cfg.get("r_max") and not spec_cfg.get("r_min"):
+        rmin = rmax / spec_cfg.get("radius_ratio", 4.0)
+    return float(rmin), float(rmax)
+
+
+def build_silc(cfg: dict, spec: Specimen | None = None):
+    """A ready-to-run Simulation and a dict of set-up facts."""
+    spec = load_specimen(cfg["specimen"]) if spec is None else spec
+    m = cfg["material"]
+    Y = m["youngs_modulus"]
+    rmin, rmax = nominal_radii(spec, cfg["specimen"])
+    run = cfg["run"]
+    dt = run["dt"] or time_step(m["density"], rmin, rmax, Y, run["dt_factor"])
+    b = cfg["ball"]
+    v0 = impact_speed(cfg)
+    top = float(np.max(spec.positions[:, 1] + spec.radii))
+    y0 = top + b["radius"] + b["gap"]
+    travel = first_contact_travel(spec, y0, b["radius"])
+    rc = cfg["rod"]
+    rod = Rod(stiffness=rc["stiffness_factor"] * Y, bond_distance=rc["bond_distance"] * rmax,
+              contact=rc["contact"], esys_rebond=rc["esys_rebond"], tagged=spec.tags == TAG_ROD)
+    ramp = int(b["ramp_steps"])
+    step0 = 0
+    if b["mode"] == "kinematic":
+        # advance the ball through free flight on exactly the schedule the engine follows
+        y = y0
+        k = 0
+        margin = FLIGHT_MARGIN_STEPS * v0 * dt
+        while True:
+            d = kinematic_ball_step(k, ramp, v0, dt)
+            if y0 - (y - d) > travel - margin:
+                break
+            y -= d
+            k += 1
+        step0 = k
+        centre = (0.0, y, 0.0)
+        contact_step = analytic_contact_step(v0, dt, b["gap"], ramp)
+    else:
+        # dynamic: the ball enters at v0, a few steps of travel above first contact
+        centre = (0.0, y0 - travel + FLIGHT_MARGIN_STEPS * v0 * dt, 0.0)
+        contact_step = FLIGHT_MARGIN_STEPS
+    ball = Ball(radius=b["radius"], centre=centre, stiffness=b["stiffness_factor"] * Y,
+                mode=b["mode"], speed=v0, mass=b["mass"], ramp_steps=ramp)
+    mats = materials(cfg)
+    ball_energy = 0.5 * b["mass"] * v0 * v0
+    sim = Simulation(spec.positions, spec.radii, density=m["density"], bonds=spec.bonds,
+                     bond_material=spec.bond_material, materials=mats, contact_material=mats[0],
+                     dt=dt, gravity=cfg["gravity"], skin=run["skin_factor"] * rmin, rod=rod,
+                     ball=ball, tags=spec.tags, record_every=run["record_every"],
+                     threads=run["threads"], ke_limit=1e3 * max(ball_energy, 1.0))
+    sim.step = step0
+    info = dict(dt_ms=dt, impact_speed_mm_per_ms=v0, ball_start_y_mm=y0, first_step=step0,
+                contact_step=contact_step, first_contact_travel_mm=travel, specimen_top_mm=top)
+    return sim, spec, info
+
+
+def _end_step(cfg, info):
+    run = cfg["run"]
+    end = info["contact_step"] + int(math.ceil(run["duration"] / info["dt_ms"]))
+    if run.get("max_steps"):
+        end = min(end, info["first_step"] + int(run["max_steps"]))
+    return end
+
+
+def fracture_over(sim: Simulation, cfg: dict, info: dict) -> bool:
+    """Adaptive stop: the force has fallen below stop_force_fraction of its peak and no
+    bond has broken for stop_quiet_time (after at least one bond broke)."""
+    run = cfg["run"]
+    if sim.n_broken == 0:
+        return False
+    last_break = int(sim.bonds.break_step.max())
+    quiet = (sim.step - last_break) * sim.dt
+    if quiet < run["stop_quiet_time"]:
+        return False
+    rec = sim.records()
+    f = rec[:, 2]
+    # smooth over ~5 us so single-step spikes do not decide
+    w = max(1, int(round(0.005 / (sim.dt * sim.record_every))))
+    if len(f) < 2 * w:
+        return False
+    sm = np.convolve(f, np.ones(w) / w, mode="valid")
+    return bool(sm[-1] < run["stop_force_fraction"] * sm.max())
+
+
+def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool = False,
+             checkpoint_every: int | None = None) -> dict:
+    """Run one SILC test and write its results into out_dir; returns the summary row."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t_wall0 = time.perf_counter()
+    t_pack0 = time.perf_counter()
+    sim, spec, info = build_silc(cfg)
+    t_setup = time.perf_counter() - t_pack0
+    ck = out / "checkpoint.npz"
+    chash = config_hash(cfg)
+    if resume:
+        meta_path = out / "checkpoint.json"
+        if not ck.exists() or not meta_path.exists():
+            raise SilcsimError(f"--resume: no checkpoint in {out} (run with --checkpoint-every)")
+        import json
+        meta = json.loads(meta_path.read_text())
+        if meta.get("config_hash") != chash:
+            raise SilcsimError(f"--resume: the checkpoint in {out} was made with a different "
+                               "configuration")
+        sim.load_checkpoint(ck)
+    else:
+        (out / "config.yaml").write_text(dump_yaml(cfg))
+    every = int(checkpoint_every if checkpoint_every is not None else
+                cfg["run"]["checkpoint_every"] or 0)
+    end = _end_step(cfg, info)
+    adaptive = cfg["run"]["stop"] == "adaptive"
+    bar = Progress(end * sim.dt, progress)
+    vtk_times = sorted(cfg["output"].get("vtk_times") or [])
+    vtk_steps = [int(round(t / sim.dt)) for t in vtk_times]
+    stop_reason = "duration"
+    while sim.step < end:
+        nxt = min(end, (sim.step // CHECK_EVERY + 1) * CHECK_EVERY)
+        if every:
+            nxt = min(nxt, (sim.step // every + 1) * every)
+        for vs in vtk_steps:
+            if sim.step < vs < nxt:
+                nxt = vs
+        sim.run(nxt - sim.step)
+        bar.update(sim, sim.n_broken)
+        if sim.step in vtk_steps:
+            _write_snapshot(sim, spec, out, cfg)
+        if every and sim.step % every == 0 and sim.step < end:
+            sim.save_checkpoint(ck)
+            write_json({"config_hash": chash, "step": sim.step}, out / "checkpoint.json")
+        if adaptive and sim.step % CHECK_EVERY == 0 and sim.step >= info["contact_step"] \
+                and fracture_over(sim, cfg, info):
+            stop_reason = "fracture_over"
+            break
+    bar.update(sim, sim.n_broken, force=True)
+    bar.close()
+    wall = time.perf_counter() - t_wall0
+    summary = _write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason)
+    for p in (ck, out / "checkpoint.json"):
+        if p.exists():
+            p.unlink()
+    return summary
+
+
+def _write_snapshot(sim, spec, out, cfg):
+    from ..analysis.fragments import fragment_labels
+    from ..specimen import write_vtu
+
+    alive = sim.bonds.alive.astype(bool)
+    labels = fragment_labels(spec.n_particles, spec.bonds, alive)
+    broken = np.bincount(spec.bonds[~alive].ravel(), minlength=spec.n_particles) \
+        if spec.n_bonds else np.zeros(spec.n_particles, int)
+    snap = spec.copy()
+    snap.positions = sim.particles.x.copy()
+    (out / "vtk").mkdir(exist_ok=True)
+    write_vtu(snap, out / "vtk" / f"snapshot_step{sim.step:08d}.vtu",
+              point_data={"velocity": sim.particles.v.copy(), "fragment": labels,
+                          "broken_bonds": broken}, bond_alive=alive)
+
+
+def _write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason) -> dict:
+    ts = sim.series()
+    nb = sim.n_bonds
+    ts["broken_bonds"] = nb - ts["intact_bonds"]
+    ts["broken_bonds_pct"] = 100.0 * ts["broken_bonds"] / max(nb, 1)
+    dt_rec = sim.dt * sim.record_every
+    a = cfg["analysis"]
+    ts["rod_force_filtered_N"] = lowpass(ts["rod_force_N"].to_numpy(), dt_rec,
+                                         a["filter_cutoff"], a["filter_order"])
+    density = cfg["material"]["density"]
+    mass = specimen_mass(spec, density)
+    meas = silc_measures(ts, mass, nb, dt_rec, cutoff_khz=a["filter_cutoff"],
+                         order=a["filter_order"], stiffness_range=tuple(a["stiffness_range"]))
+    alive = sim.bonds.alive.astype(bool)
+    frag, labels = fragment_table(spec.n_particles, spec.bonds, alive, spec.radii, density,
+                                  positions=sim.particles.x)
+    fsum = fragment_summary(frag, a["major_fragment_fraction"])
+    sieve = sieve_distribution(frag["equivalent_diameter_mm"].to_numpy(),
+                               frag["mass_g"].to_numpy())
+    r = spec.radii
+    broken = ~alive
+    fsa = float(spec.meta.get("fsa_mm2", 0.0) or 0.0)
+    nfsa = new_fracture_surface_area(fsa, r[spec.bonds[broken, 0]], r[spec.bonds[broken, 1]])
+    row = {f"config.{k}": v for k, v in flatten(cfg).items()}
+    row.update({
+        "job_id": config_hash(cfg), "silcsim_version": __version__, "status": "done",
+        "n_particles": spec.n_particles, "n_bonds": nb,
+        "n_rod_tagged": int(np.sum(spec.tags == 2)),
+        "n_rod_bonded_start": int(np.sum(sim.walls.rod_bonded)) if sim.rod else 0,
+        "r_min_mm": spec.r_min, "r_max_mm": spec.r_max, "specimen_mass_g": mass,
+        "dt_ms": sim.dt, "steps": int(sim.step), "first_step": info["first_step"],
+        "contact_step": info["contact_step"], "time_end_ms": sim.time,
+        "time_contact_analytic_ms": info["contact_step"] * sim.dt,
+        "impact_speed_m_per_s": info["impact_speed_mm_per_ms"],
+        "stop_reason": stop_reason, "wall_time_s": wall, "setup_time_s": t_setup,
+        "particle_steps_per_s": spec.n_particles * (sim.step - info["first_step"]) / max(wall, 1e-9),
+        "damage_pct": float(spec.meta.get("damage_pct", 0.0) or 0.0), "fsa_mm2": fsa,
+        "nfsa_mm2": nfsa, "grade_achieved": float(spec.meta.get("grade_achieved", 0.0) or 0.0),
+        "solid_fraction": float(spec.meta.get("solid_fraction", np.nan) or np.nan),
+        "n_fragments": fsum["n_fragments"], "n_major_fragments": fsum["n_major_fragments"],
+        "largest_fragment_mass_fraction": fsum["largest_fragment_mass_fraction"],
+        "ball_rebound_speed_m_per_s": (float(sim.ball_velocity[1])
+                                       if cfg["ball"]["mode"] == "dynamic" else np.nan),
+    })
+    row.update(meas)
+    if cfg["output"].get("timeseries", True):
+        write_parquet(ts, out / "timeseries.parquet")
+    frag.insert(0, "job_id", row["job_id"])
+    write_parquet(frag, out / "fragments.parquet")
+    sieve.insert(0, "job_id", row["job_id"])
+    write_parquet(sieve, out / "sieve.parquet")
+    np.savez_compressed(out / ".final_state.tmp.npz", x=sim.particles.x, v=sim.particles.v,
+                        alive=sim.bonds.alive, break_step=sim.bonds.break_step, labels=labels)
+    (out / ".final_state.tmp.npz").replace(out / "final_state.npz")
+    write_parquet(pd.DataFrame([row]), out / "summary.parquet")   # last: marks the job done
+    write_json({k: (v if not isinstance(v, (np.generic,)) else v.item()) for k, v in row.items()
+                if not k.startswith("config.")}, out / "summary.json")
+    return row
