@@ -4,6 +4,9 @@
 #  - rod.contact: false     ESyS had no elastic contact between the rod and the spheres
 #                           that are not glued to it (loose fragments pass through it);
 #  - rod.esys_rebond: true  ESyS re-picks the glued set at every neighbour-list rebuild.
+# (run.contact_after_break: rebuild, friction for a broken pair only from the next
+#  neighbour rebuild, moved silcsim AWAY from this ESyS run: 245 N instead of 313 N at
+#  contact + 0.06 ms, so ESyS evidently lets broken pairs touch at once; left immediate.)
 # It packs its own specimen. To run on a specimen packed by ESyS instead (used exactly as
 # the file places it, with its bonds), point from_geo at the .geo file; a relative path
 # is relative to this file's folder, e.g.

@@ -209,6 +209,9 @@ SCHEMA: tuple[Field, ...] = (
       range=">= 0"),
     F("run.skin_factor", "dimensionless", 0.2, "Verlet skin of the neighbour search = "
       "factor x Rmin", range="> 0"),
+    F("run.contact_after_break", "enum", "immediate", "when a broken bond's pair starts to "
+      "interact by friction: immediate, or rebuild = at the next neighbour-list rebuild (as "
+      "ESyS-Particle, for comparisons with it)", choices=("immediate", "rebuild")),
     F("run.max_steps", "int", None, "hard cap on integration steps after the free-flight "
       "skip (null: none)", range=">= 1", nullable=True),
     # ---- analysis

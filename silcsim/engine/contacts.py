@@ -48,15 +48,16 @@ def frictional_contact(x1, x2, v1, v2, w1, w2, r1, r2, T, youngs, poisson, mu_s,
 
 
 @njit(cache=True, parallel=True)
-def contact_forces(x, v, w, r, ci, cj, cbond, alive, T, youngs, poisson, mu_s, mu_d, dt,
-                   cF, cM, cenergy):
-    """All candidate pairs in parallel; pairs with an intact bond are skipped."""
+def contact_forces(x, v, w, r, ci, cj, cbond, alive, delay, T, youngs, poisson, mu_s, mu_d,
+                   dt, cF, cM, cenergy):
+    """All candidate pairs in parallel; pairs with an intact bond are skipped, and with
+    delay also pairs whose bond broke after the last neighbour build (as ESyS)."""
     for p in prange(len(ci)):
         b = cbond[p]
         i = ci[p]
         j = cj[p]
         touching = False
-        if b < 0 or not alive[b]:
+        if b < 0 or not (delay or alive[b]):
             F1, M1, M2, Tn, e, touching = frictional_contact(
                 (x[i, 0], x[i, 1], x[i, 2]), (x[j, 0], x[j, 1], x[j, 2]),
                 (v[i, 0], v[i, 1], v[i, 2]), (v[j, 0], v[j, 1], v[j, 2]),

@@ -15,7 +15,7 @@ from ..errors import SimulationError
 from .bonds import L0, bond_constants
 from .neighbours import adjacency
 from .state import (B_VX, B_VY, B_VZ, B_X, B_Y, B_Z, BALL_DYNAMIC, BALL_KINEMATIC, BALL_NONE,
-                    CHANNELS, I_BALL_MODE, I_CONTACTS, I_ROD_CONTACT, I_ROD_REBOND, N_BALL,
+                    CHANNELS, I_BALL_MODE, I_CONTACT_DELAY, I_CONTACTS, I_ROD_CONTACT, I_ROD_REBOND, N_BALL,
                     N_CH, N_IPRM, N_PRM, P_BALL_M, P_BALL_R, P_BALL_RAMP, P_BALL_V0, P_CNU,
                     P_CY, P_DT, P_GX, P_GY, P_GZ, P_KE_LIMIT, P_MU_D, P_MU_S, P_RMAX,
                     P_ROD_BAND, P_SKIN, ST_BLOWUP, Bonds, Contacts, Particles, Walls)
@@ -74,7 +74,7 @@ class Simulation:
                  dt_factor=0.2, gravity=9.81e-3, skin=None, rod: Rod | None = None,
                  ball: Ball | None = None, velocities=None, angular_velocities=None,
                  orientations=None, tags=None, contacts=True, record_every=1, threads=0,
-                 ke_limit=math.inf, check_dt=True):
+                 ke_limit=math.inf, check_dt=True, contact_after_break="immediate"):
         x = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3).copy()
         r = np.ascontiguousarray(radii, dtype=np.float64).ravel().copy()
         n = len(r)
@@ -175,6 +175,9 @@ class Simulation:
         iprm[I_ROD_CONTACT] = int(rod is not None and rod.contact)
         iprm[I_ROD_REBOND] = int(rod is not None and rod.esys_rebond)
         iprm[I_CONTACTS] = int(bool(contacts))
+        if contact_after_break not in ("immediate", "rebuild"):
+            raise ValueError("contact_after_break must be 'immediate' or 'rebuild'")
+        iprm[I_CONTACT_DELAY] = int(contact_after_break == "rebuild")
         self.prm, self.iprm = prm, iprm
         self.istate = np.zeros(N_ISTATE, dtype=np.int64)
         self.istate[IS_REBUILD] = 1

@@ -37,7 +37,7 @@ class Bonds(NamedTuple):
 class Contacts(NamedTuple):
     i: np.ndarray       # (K,) candidate pairs i < j sorted by (i, j)
     j: np.ndarray
-    bond: np.ndarray    # (K,) bond joining the pair or -1
+    bond: np.ndarray    # (K,) bond joining the pair, intact at the last build, or -1
     T: np.ndarray       # (K,3) tangential spring (history)
     F: np.ndarray       # (K,3) force on i
     M: np.ndarray       # (K,6) moments on i and j
@@ -60,8 +60,8 @@ class Walls(NamedTuple):
  P_BALL_V0, P_BALL_RAMP, P_ROD_BAND, P_KE_LIMIT) = range(16)
 N_PRM = 16
 # integer parameters (iprm)
-I_BALL_MODE, I_ROD_CONTACT, I_ROD_REBOND, I_CONTACTS = range(4)
-N_IPRM = 4
+I_BALL_MODE, I_ROD_CONTACT, I_ROD_REBOND, I_CONTACTS, I_CONTACT_DELAY = range(5)
+N_IPRM = 5
 BALL_NONE, BALL_KINEMATIC, BALL_DYNAMIC = 0, 1, 2
 # ball state (ball)
 (B_X, B_Y, B_Z, B_VX, B_VY, B_VZ, B_FX, B_FY, B_FZ, B_WORK, B_Y0) = range(11)

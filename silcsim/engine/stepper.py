@@ -15,7 +15,7 @@ from .bonds import bond_forces
 from .contacts import contact_forces
 from .neighbours import adjacency, build_pairs, carry_history, find_pair_bonds
 from .state import (B_FX, B_FY, B_FZ, B_VX, B_VY, B_VZ, B_WORK, B_X, B_Y, B_Z, BALL_DYNAMIC,
-                    BALL_KINEMATIC, BALL_NONE, I_BALL_MODE, I_CONTACTS, I_ROD_CONTACT,
+                    BALL_KINEMATIC, BALL_NONE, I_BALL_MODE, I_CONTACT_DELAY, I_CONTACTS, I_ROD_CONTACT,
                     I_ROD_REBOND, N_CH, P_BALL_M, P_BALL_R, P_BALL_RAMP, P_BALL_V0, P_CNU,
                     P_CY, P_DT, P_GX, P_GY, P_GZ, P_KE_LIMIT, P_MU_D, P_MU_S, P_RMAX,
                     P_ROD_BAND, P_SKIN, ST_BLOWUP, ST_BUFFER_FULL, ST_DONE, Contacts)
@@ -38,11 +38,14 @@ def kinematic_ball_step(k, ramp_steps, v0, dt):
 
 
 @njit(cache=True)
-def rebuild_contacts(x, r, skin, rmax, bi, bj, bptr, bidx, bside, C):
+def rebuild_contacts(x, r, skin, rmax, bi, bj, bptr, bidx, bside, alive, C):
     """New candidate-pair list with the tangential history carried over."""
     ci, cj = build_pairs(x, r, skin, rmax)
     T = carry_history(C.i, C.j, C.T, ci, cj)
     cbond = find_pair_bonds(ci, cj, bptr, bidx, bside, bi, bj)
+    for p in range(len(cbond)):
+        if cbond[p] >= 0 and not alive[cbond[p]]:
+            cbond[p] = -1
     ptr, idx, side = adjacency(x.shape[0], ci, cj)
     k = len(ci)
     return Contacts(ci, cj, cbond, T, np.zeros((k, 3)), np.zeros((k, 6)), np.zeros(k),
@@ -251,7 +254,7 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
         if istate[IS_REBUILD]:
             if use_contacts:
                 C = rebuild_contacts(P.x, P.r, skin, prm[P_RMAX], B.i, B.j, B.ptr, B.idx,
-                                     B.side, C)
+                                     B.side, B.alive, C)
             else:
                 C.x_build[:, :] = P.x
             if iprm[I_ROD_REBOND]:
@@ -260,7 +263,8 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
             istate[IS_NREBUILD] += 1
         bond_forces(P.x, P.q, B.i, B.j, B.D, B.const, B.alive, B.F, B.M, B.crit, B.energy)
         if use_contacts:
-            contact_forces(P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive, C.T, prm[P_CY],
+            contact_forces(P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive,
+                           iprm[I_CONTACT_DELAY] != 0, C.T, prm[P_CY],
                            prm[P_CNU], prm[P_MU_S], prm[P_MU_D], dt, C.F, C.M, C.energy)
         update_particles(P, B, C, W, ball, prm, iprm, scratch)
         sums = chunked_column_sums(scratch, S_DISP2)

@@ -119,9 +119,10 @@ def build_silc(cfg: dict, spec: Specimen | None = None):
                      bond_material=spec.bond_material, materials=mats, contact_material=mats[0],
                      dt=dt, gravity=cfg["gravity"], skin=run["skin_factor"] * rmin, rod=rod,
                      ball=ball, tags=spec.tags, record_every=run["record_every"],
-                     threads=run["threads"], ke_limit=1e3 * max(ball_energy, 1.0))
+                     threads=run["threads"], ke_limit=1e3 * max(ball_energy, 1.0),
+                     contact_after_break=run["contact_after_break"])
     sim.step = step0
-    info = dict(dt_ms=dt, impact_speed_mm_per_ms=v0, ball_start_y_mm=y0, first_step=step0,
+    info = dict(n_rod_bonded_start=int(np.sum(sim.walls.rod_bonded)), dt_ms=dt, impact_speed_mm_per_ms=v0, ball_start_y_mm=y0, first_step=step0,
                 contact_step=contact_step, first_contact_travel_mm=travel, specimen_top_mm=top)
     return sim, spec, info
 
@@ -175,6 +176,8 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
             raise SilcsimError(f"--resume: the checkpoint in {out} was made with a different "
                                "configuration")
         sim.load_checkpoint(ck)
+        if checkpoint_every is None:
+            checkpoint_every = meta.get("checkpoint_every")
     else:
         (out / "config.yaml").write_text(dump_yaml(cfg))
     every = int(checkpoint_every if checkpoint_every is not None else
@@ -183,7 +186,7 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
     adaptive = cfg["run"]["stop"] == "adaptive"
     bar = Progress(end * sim.dt, progress)
     vtk_times = sorted(cfg["output"].get("vtk_times") or [])
-    vtk_steps = [int(round(t / sim.dt)) for t in vtk_times]
+    vtk_steps = [info["contact_step"] + int(round(t / sim.dt)) for t in vtk_times]
     stop_reason = "duration"
     while sim.step < end:
         nxt = min(end, (sim.step // CHECK_EVERY + 1) * CHECK_EVERY)
@@ -198,7 +201,8 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
             _write_snapshot(sim, spec, out, cfg)
         if every and sim.step % every == 0 and sim.step < end:
             sim.save_checkpoint(ck)
-            write_json({"config_hash": chash, "step": sim.step}, out / "checkpoint.json")
+            write_json({"config_hash": chash, "step": sim.step, "checkpoint_every": every},
+                       out / "checkpoint.json")
         if adaptive and sim.step % CHECK_EVERY == 0 and sim.step >= info["contact_step"] \
                 and fracture_over(sim, cfg, info):
             stop_reason = "fracture_over"
@@ -257,7 +261,7 @@ def _write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason) -> dic
         "job_id": config_hash(cfg), "silcsim_version": __version__, "status": "done",
         "n_particles": spec.n_particles, "n_bonds": nb,
         "n_rod_tagged": int(np.sum(spec.tags == 2)),
-        "n_rod_bonded_start": int(np.sum(sim.walls.rod_bonded)) if sim.rod else 0,
+        "n_rod_bonded_start": info["n_rod_bonded_start"],
         "r_min_mm": spec.r_min, "r_max_mm": spec.r_max, "specimen_mass_g": mass,
         "dt_ms": sim.dt, "steps": int(sim.step), "first_step": info["first_step"],
         "contact_step": info["contact_step"], "time_end_ms": sim.time,

@@ -1,0 +1,62 @@
+"""`silcsim simulate`: one virtual test from a YAML file."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from ..errors import SilcsimError
+
+_HEADLINE = [("fracture_force_N", "fracture force", "N"), ("time_of_peak_ms", "time of peak", "ms"),
+             ("stiffness_N_per_mm", "stiffness", "N/mm"), ("fracture_energy_mJ", "fracture energy", "mJ"),
+             ("broken_bonds_end_pct", "broken bonds (end)", "%"), ("n_fragments", "fragments", ""),
+             ("wall_time_s", "wall time", "s")]
+
+
+@click.command("simulate")
+@click.argument("config", required=False, type=click.Path(dir_okay=False))
+@click.option("--out", "out", type=click.Path(file_okay=False), help="output folder")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
+              help="override a config value, e.g. --set specimen.resolution=0.064")
+@click.option("--checkpoint-every", type=int, default=None, help="steps between checkpoints")
+@click.option("--resume", "resume", type=click.Path(file_okay=False), default=None,
+              help="continue the killed run in this folder")
+@click.option("--threads", type=int, default=None, help="threads (0 = all cores)")
+@click.option("--quiet", is_flag=True, help="no progress bar")
+@click.option("--json", "as_json", is_flag=True, help="print the summary as one JSON object")
+def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, as_json):
+    """Run one virtual test (SILC by default) and write Parquet results to --out."""
+    from ..config import load_config
+    from ..experiments import run_job
+
+    overrides = list(overrides)
+    if threads is not None:
+        overrides.append(f"run.threads={threads}")
+    if resume:
+        out = resume
+        cfg_file = Path(resume) / "config.yaml"
+        if not cfg_file.exists():
+            raise SilcsimError(f"--resume: {resume} holds no config.yaml from an earlier run")
+        cfg = load_config(cfg_file, overrides)
+    else:
+        if not config:
+            raise SilcsimError("simulate: give a CONFIG file (or --resume DIR)")
+        if not out:
+            raise SilcsimError("simulate: give --out DIR for the results")
+        if not Path(config).exists():
+            raise SilcsimError(f"simulate: config file {config} not found")
+        cfg = load_config(config, overrides)
+    row = run_job(cfg, out, progress=False if quiet else None, resume=bool(resume),
+                  checkpoint_every=checkpoint_every)
+    if as_json:
+        click.echo(json.dumps({k: v for k, v in row.items() if not k.startswith("config.")},
+                              default=float))
+        return
+    click.echo(f"results in {out}")
+    for key, label, unit in _HEADLINE:
+        v = row.get(key)
+        if isinstance(v, float):
+            click.echo(f"  {label:20s} {v:12.4g} {unit}")
+        elif v is not None:
+            click.echo(f"  {label:20s} {v:>12} {unit}")
