@@ -218,19 +218,35 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
 
 
 def _write_snapshot(sim, spec, out, cfg):
+    """VTK at this step: particles (velocity, phase, fragment, broken bonds), intact bonds,
+    and the voxel stress tensor of Eq. 4.6 from bond and contact forces."""
+    from ..analysis import voxel_stress
     from ..analysis.fragments import fragment_labels
+    from ..analysis.stress import von_mises
     from ..specimen import write_vtu
 
     alive = sim.bonds.alive.astype(bool)
     labels = fragment_labels(spec.n_particles, spec.bonds, alive)
     broken = np.bincount(spec.bonds[~alive].ravel(), minlength=spec.n_particles) \
         if spec.n_bonds else np.zeros(spec.n_particles, int)
-    snap = spec.copy()
-    snap.positions = sim.particles.x.copy()
-    (out / "vtk").mkdir(exist_ok=True)
-    write_vtu(snap, out / "vtk" / f"snapshot_step{sim.step:08d}.vtu",
+    folder = out / "vtk"
+    folder.mkdir(exist_ok=True)
+    tag = f"t{(sim.step - 0) * sim.dt:.5f}ms_step{sim.step:08d}"
+    x = sim.particles.x
+    write_vtu(spec, folder / f"particles_{tag}.vtu", positions=x.copy(),
               point_data={"velocity": sim.particles.v.copy(), "fragment": labels,
                           "broken_bonds": broken}, bond_alive=alive)
+    B, C = sim.bonds, sim.contacts
+    touching = C.energy > 0
+    pi = np.concatenate([B.i[alive], C.i[touching]])
+    pj = np.concatenate([B.j[alive], C.j[touching]])
+    f = np.concatenate([B.F[alive], C.F[touching]])
+    centres, stress, counts = voxel_stress(x, spec.radii, pi, pj, f)
+    h = float(np.min(np.diff(np.unique(centres[:, 0])))) if len(centres) > 1 else spec.r_max
+    vox = Specimen(positions=centres, radii=np.full(len(centres), 0.5 * h))
+    write_vtu(vox, folder / f"stress_{tag}.vtu",
+              point_data={"stress_MPa": stress.reshape(-1, 9), "von_mises_MPa": von_mises(stress),
+                          "spheres": counts})
 
 
 def _write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason) -> dict:
