@@ -1,0 +1,299 @@
+"""build_specimen: a resolved `specimen:` config block -> a bonded Specimen."""
+from __future__ import annotations
+
+import copy
+import os
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from .bonds import BOND_TOLERANCE, find_bonds, tag_rod_band
+from .cracks import add_cracks
+from .geo import read_geo
+from .model import Specimen
+from .packing import MAX_FAILS, last_stats, pack
+from .phases import assign_phases
+from .shapes import make_shape
+
+#: defaults of the `specimen:` block (SPEC 9), internal units (mm)
+DEFAULTS: dict = {
+    "shape": "cylinder",
+    "diameter": 10.0,
+    "length": 10.0,
+    "size": None,
+    "axis": "z",
+    "mesh": None,
+    "from_geo": None,
+    "resolution": 0.032,       # Rmax / L, L = the specimen's largest dimension
+    "radius_ratio": 4.0,       # Rmax / Rmin
+    "r_max": None,             # explicit radii (mm) override resolution
+    "r_min": None,
+    "seed": 0,
+    "bond_tolerance": BOND_TOLERANCE,
+    "rod_tag_distance": 2.5,   # x Rmax; tag 2 when the surface is that close to y = 0
+    "insert_fails": MAX_FAILS,
+    "cracks": {"count": 0, "side_min": 1.0, "side_max": 1.8, "seed": None},
+    "phases": {"grade": 0.0, "grains": 300, "weak_factor": 0.5, "seed": None},
+}
+
+_LEN_UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "um": 1e-3, "µm": 1e-3, "μm": 1e-3,
+              "micron": 1e-3, "in": 25.4}
+_NUM_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-zµμ]*)\s*$")
+
+
+def length_mm(key: str, v):
+    """A length in mm from a number (mm) or a string such as '10 mm' or '1 cm'."""
+    if v is None or isinstance(v, bool):
+        raise ConfigError(f"specimen.{key}: expected a length, got {v!r}")
+    if isinstance(v, (int, float, np.integer, np.floating)):
+        return float(v)
+    m = _NUM_UNIT.match(str(v))
+    if not m or (m.group(2) and m.group(2) not in _LEN_UNITS):
+        raise ConfigError(f"specimen.{key}: cannot read {v!r} as a length (give e.g. '10 mm')")
+    return float(m.group(1)) * _LEN_UNITS.get(m.group(2) or "mm", 1.0)
+
+
+def _number(key: str, v, *, positive=False, integer=False, allow_zero=True):
+    if isinstance(v, bool) or v is None:
+        raise ConfigError(f"specimen.{key}: expected a number, got {v!r}")
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise ConfigError(f"specimen.{key}: expected a number, got {v!r}") from None
+    if not np.isfinite(f):
+        raise ConfigError(f"specimen.{key}: must be finite, got {v!r}")
+    if integer and f != int(f):
+        raise ConfigError(f"specimen.{key}: must be a whole number, got {v!r}")
+    if positive and (f < 0 or (f == 0 and not allow_zero)):
+        raise ConfigError(f"specimen.{key}: must be {'>= 0' if allow_zero else '> 0'}, "
+                          f"got {v!r}")
+    return int(f) if integer else f
+
+
+def resolve_config(spec_cfg: dict | None) -> dict:
+    """spec_cfg merged over DEFAULTS (nested cracks/phases too), lengths as mm floats."""
+    if spec_cfg is None:
+        spec_cfg = {}
+    if not isinstance(spec_cfg, dict):
+        raise ConfigError("specimen: expected a mapping of specimen settings")
+    cfg = copy.deepcopy(DEFAULTS)
+    for k, v in spec_cfg.items():
+        if k in ("cracks", "phases"):
+            if v is None:
+                continue
+            if not isinstance(v, dict):
+                raise ConfigError(f"specimen.{k}: expected a mapping, e.g. "
+                                  + ("{count: 90, side_min: 1.0 mm, side_max: 1.8 mm}"
+                                     if k == "cracks" else "{grade: 0.25, grains: 300}"))
+            cfg[k].update(v)
+        else:
+            cfg[k] = v
+    for k in ("diameter", "length"):
+        if cfg[k] is not None:
+            cfg[k] = length_mm(k, cfg[k])
+    if cfg["size"] is not None:
+        if isinstance(cfg["size"], (str, int, float)):
+            cfg["size"] = [cfg["size"]] * 3          # one value: a cube
+        elif len(cfg["size"]) == 1:
+            cfg["size"] = list(cfg["size"]) * 3
+        if len(cfg["size"]) != 3:
+            raise ConfigError("specimen.size: a box needs size: [x, y, z] (three lengths)")
+        cfg["size"] = [length_mm("size", s) for s in cfg["size"]]
+    for k in ("r_max", "r_min", "bond_tolerance"):
+        if cfg[k] is not None:
+            cfg[k] = length_mm(k, cfg[k])
+    c = cfg["cracks"]
+    c["side_min"] = length_mm("cracks.side_min", c["side_min"])
+    c["side_max"] = length_mm("cracks.side_max", c["side_max"])
+    return cfg
+
+
+def specimen_radii(cfg: dict, largest_dimension: float) -> tuple[float, float]:
+    """(r_min, r_max) from r_max/r_min if given, else resolution * L and radius_ratio."""
+    ratio = _number("radius_ratio", cfg["radius_ratio"])
+    if ratio < 1:
+        raise ConfigError(f"specimen.radius_ratio: Rmax/Rmin must be >= 1, got {ratio:g}")
+    r_max, r_min = cfg.get("r_max"), cfg.get("r_min")
+    if r_max is None and r_min is None:
+        res = _number("resolution", cfg["resolution"])
+        if res <= 0:
+            raise ConfigError(f"specimen.resolution: Rmax/L must be > 0 (e.g. 0.032), got {res:g}")
+        r_max = res * largest_dimension
+    elif r_max is None:
+        r_max = r_min * ratio
+    if r_min is None:
+        r_min = r_max / ratio
+    if r_max <= 0:
+        raise ConfigError(f"specimen.r_max: must be > 0, got {r_max:g}")
+    if not (0 < r_min <= r_max):
+        raise ConfigError(f"specimen.r_min: need 0 < r_min <= r_max ({r_max:g} mm), got {r_min:g}")
+    return float(r_min), float(r_max)
+
+
+def spatial_order(positions: np.ndarray, cell: float) -> np.ndarray:
+    """A permutation listing the particles cell by cell (x fastest, then y, then z), so
+    that neighbours in space are mostly neighbours in memory."""
+    c = np.floor((positions - positions.min(axis=0)) / cell).astype(np.int64)
+    dims = c.max(axis=0) + 1
+    key = (c[:, 2] * dims[1] + c[:, 1]) * dims[0] + c[:, 0]
+    return np.argsort(key, kind="stable")
+
+
+def hull_volume(positions: np.ndarray, radii: np.ndarray) -> float:
+    """Volume of the convex hull of the spheres (each sampled at 26 surface points)."""
+    from scipy.spatial import ConvexHull
+
+    d = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+                  if (i, j, k) != (0, 0, 0)], dtype=float)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    pts = (positions[:, None, :] + radii[:, None, None] * d[None]).reshape(-1, 3)
+    return float(ConvexHull(pts).volume)
+
+
+def _resolve_path(key: str, p, base_dir) -> Path:
+    path = Path(os.path.expanduser(str(p)))
+    if not path.is_absolute() and base_dir is not None and not path.exists():
+        alt = Path(base_dir) / path
+        if alt.exists():
+            path = alt
+    if not path.is_file():
+        raise ConfigError(f"specimen.{key}: file not found: {p}")
+    return path
+
+
+def _sub_rng(block: dict, seed: int, stream: int) -> np.random.Generator:
+    """The generator of the cracks (stream 1) or phases (stream 2): the block's own seed
+    if given, else one derived from the specimen seed (independent of the packing)."""
+    own = block.get("seed")
+    if own is not None:
+        own = _number(("cracks" if stream == 1 else "phases") + ".seed", own, integer=True)
+        return np.random.default_rng([own, stream, 1])
+    return np.random.default_rng([seed, stream])
+
+
+def build_specimen(spec_cfg: dict | None, base_dir: str | os.PathLike | None = None) -> Specimen:
+    """Build the bonded specimen described by a resolved `specimen:` block (mm).
+
+    Packs the shape (box | cylinder | sphere | mesh) with spheres in [Rmin, Rmax] —
+    Rmax = resolution * L with L the specimen's largest dimension (cylinder
+    max(length, diameter), sphere diameter, box longest edge, mesh longest bounding-box
+    edge), Rmin = Rmax / radius_ratio, unless r_max / r_min are given — rests it on the
+    rod (lowest sphere surface at y = 0, shape centred on x = z = 0), bonds pairs with a
+    gap below bond_tolerance, tags the rod band (tag 2), then adds mineral phases
+    (phases.grade > 0) and cracks (cracks.count > 0).  Particles are stored cell by
+    cell (spatially coherent order), ids 0..N-1.  With from_geo the ESyS geometry
+    file is used exactly as written (positions, tags, bonds).  Relative paths are tried
+    as given, then against base_dir.
+    """
+    cfg = resolve_config(spec_cfg)
+    seed = _number("seed", cfg["seed"], integer=True)
+    if seed < 0:
+        raise ConfigError(f"specimen.seed: must be >= 0, got {seed}")
+    tol = _number("bond_tolerance", cfg["bond_tolerance"], positive=True)
+    rod_d = _number("rod_tag_distance", cfg["rod_tag_distance"], positive=True)
+    # validate the optional blocks before the (expensive) packing
+    ph = cfg["phases"]
+    grade = _number("phases.grade", ph.get("grade", 0.0))
+    if not (0.0 <= grade <= 1.0):
+        raise ConfigError(f"specimen.phases.grade: must be a volume fraction between 0 and 1 "
+                          f"(e.g. 0.25 for 25 %), got {ph.get('grade')!r}")
+    grains = _number("phases.grains", ph.get("grains", 300), integer=True)
+    if grains < 1:
+        raise ConfigError(f"specimen.phases.grains: must be >= 1, got {grains}")
+    weak_factor = ph.get("weak_factor", 0.5)
+    weak_factor = None if weak_factor is None else _number("phases.weak_factor", weak_factor)
+    if weak_factor is not None and weak_factor <= 0:
+        raise ConfigError(f"specimen.phases.weak_factor: must be > 0, got {weak_factor:g}")
+    cr = cfg["cracks"]
+    n_cracks = _number("cracks.count", cr.get("count", 0), positive=True, integer=True)
+    if not 0 < cr["side_min"] <= cr["side_max"]:
+        raise ConfigError(f"specimen.cracks: need 0 < side_min <= side_max, got "
+                          f"{cr['side_min']:g}, {cr['side_max']:g} mm")
+
+    t_start = time.perf_counter()
+    if cfg.get("from_geo"):
+        path = _resolve_path("from_geo", cfg["from_geo"], base_dir)
+        t0 = time.perf_counter()
+        spec = read_geo(path)
+        vol = hull_volume(spec.positions, spec.radii) if spec.n_particles >= 4 else 0.0
+        spec.meta.update(
+            shape="geo", from_geo=str(path), r_min=spec.r_min, r_max=spec.r_max,
+            seed=seed, volume_mm3=vol, volume_source="convex_hull",
+            pack_seconds=0.0, read_seconds=time.perf_counter() - t0,
+            n_rod_tagged=int((spec.tags == 2).sum()))
+    else:
+        shape = make_shape(cfg, base_dir)
+        r_min, r_max = specimen_radii(cfg, shape.largest_dimension)
+        if shape.volume / (4.0 / 3.0 * np.pi * r_max**3) < 10:
+            key = "r_max" if cfg.get("r_max") is not None else "resolution"
+            raise ConfigError(
+                f"specimen.{key}: Rmax = {r_max:g} mm is too coarse for this {shape.name} "
+                f"(fewer than 10 spheres fit); use a smaller {key}")
+        fails = _number("insert_fails", cfg["insert_fails"], integer=True)
+        if fails < 1:
+            raise ConfigError(f"specimen.insert_fails: must be >= 1, got {fails}")
+        pos, rad = pack(shape, r_min, r_max, seed, max_fails=fails)
+        st = last_stats()
+        if len(rad) < 10:
+            key = "r_max" if cfg.get("r_max") is not None else "resolution"
+            raise ConfigError(f"specimen.{key}: only {len(rad)} spheres fit in this "
+                              f"{shape.name} at Rmax = {r_max:g} mm; use a smaller {key}")
+        # rest on the rod: lowest sphere surface exactly at y = 0
+        dy = -float(np.min(pos[:, 1] - rad))
+        pos[:, 1] += dy
+        order = spatial_order(pos, 2.0 * r_max)
+        pos, rad = pos[order], rad[order]
+        shape = shape.translated(dy)
+        t0 = time.perf_counter()
+        bonds = find_bonds(pos, rad, tol)
+        t_bond = time.perf_counter() - t0
+        spec = Specimen(pos, rad, bonds=bonds, meta={
+            "shape": shape.name, "geometry": shape.to_meta(), "r_min": r_min, "r_max": r_max,
+            "resolution": r_max / shape.largest_dimension,
+            "largest_dimension_mm": shape.largest_dimension,
+            "radius_ratio": r_max / r_min, "seed": seed, "volume_mm3": shape.volume,
+            "volume_source": "shape", "y_shift_mm": dy, "pack_seconds": st["seconds"],
+            "bond_seconds": t_bond, "n_seeds": st["n_seeds"], "pack_tries": st["tries"],
+            "insert_fails": fails, "bond_tolerance": tol})
+        spec = tag_rod_band(spec, rod_d * r_max)
+    spec.meta["coordination_number_intact"] = 2.0 * spec.n_bonds / max(spec.n_particles, 1)
+    if grade > 0:
+        spec = assign_phases(spec, grade, grains, _sub_rng(ph, seed, 2), weak_factor)
+    else:
+        spec.meta.update(grade=0.0, grade_achieved=0.0)
+    if n_cracks > 0:
+        spec = add_cracks(spec, n_cracks, cr["side_min"], cr["side_max"],
+                          _sub_rng(cr, seed, 1))
+    else:
+        spec.meta.setdefault("n_cracks", 0)
+        spec.meta.setdefault("damage_pct", 0.0)
+        spec.meta.setdefault("fsa_mm2", 0.0)
+    m = spec.meta
+    vol = m.get("volume_mm3") or 0.0
+    m["solid_fraction"] = spec.volume() / vol if vol else float("nan")
+    m["coordination_number"] = 2.0 * spec.n_bonds / max(spec.n_particles, 1)
+    m["build_seconds"] = time.perf_counter() - t_start
+    return spec
+
+
+def summary(spec: Specimen) -> dict:
+    """The figures `silcsim specimen --json` prints."""
+    m = spec.meta
+    out = {
+        "n_particles": spec.n_particles,
+        "n_bonds": spec.n_bonds,
+        "solid_fraction": m.get("solid_fraction"),
+        "coordination_number": m.get("coordination_number",
+                                     2.0 * spec.n_bonds / max(spec.n_particles, 1)),
+        "r_min_mm": m.get("r_min", spec.r_min if spec.n_particles else None),
+        "r_max_mm": m.get("r_max", spec.r_max if spec.n_particles else None),
+        "pack_seconds": m.get("pack_seconds"),
+    }
+    for k in ("damage_pct", "fsa_mm2", "n_cracks", "grade_achieved", "shape", "seed",
+              "n_rod_tagged", "build_seconds"):
+        if k in m:
+            out[k] = m[k]
+    return out
