@@ -1,4 +1,31 @@
 """silcsim: virtual Short Impact Load Cell tests with an ESyS-Particle-compatible
 bonded-particle DEM engine."""
+import hashlib as _hashlib
+import os as _os
+from pathlib import Path as _Path
 
 __version__ = "0.1.0"
+
+
+def _numba_cache_dir() -> str:
+    """Numba's cache is keyed by each function's own file, so a kernel that calls a
+    changed function in another file would run the stale copy: key the whole cache by
+    a hash of the package's sources instead."""
+    h = _hashlib.sha1()
+    for p in sorted(_Path(__file__).parent.rglob("*.py")):
+        b = p.read_bytes()
+        if b"njit" in b:
+            h.update(b)
+    base = _os.environ.get("SILCSIM_CACHE_DIR") or _os.path.join(
+        _os.environ.get("XDG_CACHE_HOME") or _os.path.join(_os.path.expanduser("~"), ".cache"),
+        "silcsim")
+    return _os.path.join(base, "numba-" + h.hexdigest()[:16])
+
+
+_os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
+try:  # numba may already be imported by the caller
+    import numba as _numba
+
+    _numba.config.CACHE_DIR = _os.environ["NUMBA_CACHE_DIR"]
+except ImportError:  # pragma: no cover
+    pass

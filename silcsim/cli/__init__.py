@@ -14,6 +14,11 @@ _COMMANDS = [
     ("bench", "bench"),
     ("specimen_cmd", "specimen"),
     ("simulate_cmd", "simulate"),
+    ("campaign_cmd", "expand"),
+    ("campaign_cmd", "run"),
+    ("campaign_cmd", "submit"),
+    ("campaign_cmd", "run_job"),
+    ("campaign_cmd", "status"),
 ]
 
 

@@ -9,7 +9,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .vec import cross, dot, norm, qconj, qmul, shortest_arc_from_z
+from .vec import cross, dot, norm, qconj, qmul, scale, shortest_arc_from_z
 
 # columns of the per-bond constant table
 KR, KS, KB, KT, FN_MAX, FS_MAX, MB_MAX, MT_MAX, L0, LEVER1, LEVER2 = range(11)
@@ -112,13 +112,10 @@ def brittle_beam_bond(x1, x2, q1, q2, D, kr, ks, kb, kt, l0, lever1, lever2):
             gamma = math.acos(c)
         fst = ks * l0 * gamma
         inv_n = 1.0 / n_rxD
-        # unit(r x (r x D)) = (r (r.D) - D rho^2) / (rho |r x D|)
-        s = fst * inv_rho * inv_n
-        rho2 = rho * rho
-        Fst = ((r[0] * rD - D[0] * rho2) * s, (r[1] * rD - D[1] * rho2) * s,
-               (r[2] * rD - D[2] * rho2) * s)
-        s = -fst * inv_n
-        Mst = (rxD[0] * s, rxD[1] * s, rxD[2] * s)
+        n = (rxD[0] * inv_n, rxD[1] * inv_n, rxD[2] * inv_n)
+        # unit(r x (r x D)) = u x unit(r x D); M_st = -|F_st| unit(r x D)
+        Fst = scale(cross(u, n), fst)
+        Mst = scale(n, -fst)
     # qm: shortest arc taking z onto u; its columns are the bond-local axes in body 1
     qm = shortest_arc_from_z(u)
     mw, mx, my, mz = qm
@@ -199,10 +196,12 @@ def bond_strain_energy(fn, fs, mt, mb, kr, ks, kb, kt):
 
 
 @njit(cache=True, parallel=True)
-def bond_forces(x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy):
+def bond_forces(x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend):
     """All bonds in parallel; results per bond (gathered per particle later, race-free).
 
-    bF[b] = force on particle i (world); bM[b, :3] / bM[b, 3:] = moments on i / j.
+    bF[b] = force on particle i (world); bM[b, :3] / bM[b, 3:] = moments on i / j;
+    benergy = stored energy (ESyS's field); bbend = mb^2/2kb, the part of the bending
+    work (kb theta^2/4 = mb^2/kb) that the stored-energy formula leaves out.
     """
     for b in prange(len(bi)):
         if not alive[b]:
@@ -212,6 +211,7 @@ def bond_forces(x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy):
                 bM[b, k] = 0.0
             crit[b] = 0.0
             benergy[b] = 0.0
+            bbend[b] = 0.0
             continue
         i = bi[b]
         j = bj[b]
@@ -228,3 +228,4 @@ def bond_forces(x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy):
         crit[b] = bond_failure_criterion(fn, fs, mt, mb, c[FN_MAX], c[FS_MAX], c[MB_MAX],
                                          c[MT_MAX])
         benergy[b] = bond_strain_energy(fn, fs, mt, mb, c[KR], c[KS], c[KB], c[KT])
+        bbend[b] = 0.5 * mb * mb / c[KB]

@@ -22,6 +22,9 @@ from .state import (B_VX, B_VY, B_VZ, B_X, B_Y, B_Z, BALL_DYNAMIC, BALL_KINEMATI
 from .stepper import IS_BROKEN, IS_REBUILD, N_ISTATE, N_SCRATCH, advance, pick_rod_bonded
 
 
+SMALL_SYSTEM = 3000   # particles; below it `threads=0` runs on one thread
+
+
 @dataclass
 class Material:
     """Bond (beam) parameters of one material; contacts use youngs/poisson/friction."""
@@ -118,7 +121,7 @@ class Simulation:
         const = bond_constants(D, r[bi], r[bj], Y, nu, C, ta) if nb else np.zeros((0, 11))
         bptr, bidx, bside = adjacency(n, bi, bj)
         self.bonds = Bonds(bi, bj, np.ascontiguousarray(D), np.ascontiguousarray(const),
-                           np.ones(nb, dtype=np.uint8), np.zeros(nb), np.zeros(nb),
+                           np.ones(nb, dtype=np.uint8), np.zeros(nb), np.zeros(nb), np.zeros(nb),
                            np.full(nb, -1, dtype=np.int64), np.zeros((nb, 3)), np.zeros((nb, 6)),
                            bptr, bidx, bside)
         self.bond_material = bm
@@ -214,10 +217,14 @@ class Simulation:
 
     # --- running ----------------------------------------------------------------------
     def _set_threads(self):
+        """threads > 0: that many; 0 (auto): all cores, but one for small systems, where
+        starting parallel regions costs more than they save."""
+        n = numba.config.NUMBA_NUM_THREADS
         if self.threads and self.threads > 0:
-            numba.set_num_threads(min(int(self.threads), numba.config.NUMBA_NUM_THREADS))
-        else:
-            numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+            n = min(int(self.threads), n)
+        elif len(self.particles.r) < SMALL_SYSTEM:
+            n = 1
+        numba.set_num_threads(n)
 
     def run(self, nsteps: int) -> None:
         """Advance nsteps time steps, recording every `record_every` steps."""
@@ -286,10 +293,11 @@ class Simulation:
         return df
 
     def total_energy(self, rec: np.ndarray | None = None) -> np.ndarray:
-        """Kinetic + rotational + all elastic + gravity potential (+ ball) per record."""
+        """Kinetic + rotational + all elastic + gravity potential (+ ball) per record; bonds
+        count with their work-consistent energy (bond_elastic_energy_mJ)."""
         rec = self.records() if rec is None else rec
         c = {k: i for i, k in enumerate(CHANNELS)}
-        cols = ["kinetic_energy_mJ", "rotational_energy_mJ", "bond_energy_mJ",
+        cols = ["kinetic_energy_mJ", "rotational_energy_mJ", "bond_elastic_energy_mJ",
                 "contact_energy_mJ", "rod_energy_mJ", "ball_contact_energy_mJ",
                 "gravity_potential_mJ", "ball_kinetic_energy_mJ"]
         return rec[:, [c[k] for k in cols]].sum(axis=1)

@@ -25,7 +25,8 @@ class Bonds(NamedTuple):
     const: np.ndarray      # (M, N_BOND_CONST) stiffnesses, strengths, L0, lever arms
     alive: np.ndarray      # (M,) uint8
     crit: np.ndarray       # (M,) failure criterion n + s of the last step
-    energy: np.ndarray     # (M,) stored energy of the last step
+    energy: np.ndarray     # (M,) stored energy of the last step (ESyS's field, SPEC 3.2)
+    bend: np.ndarray       # (M,) mb^2/2kb: added to `energy` gives the work-consistent energy
     break_step: np.ndarray  # (M,) int64 step at which the bond was removed, -1 intact
     F: np.ndarray          # (M,3) force on i (world)
     M: np.ndarray          # (M,6) moments on i and j (world)
@@ -73,7 +74,7 @@ CHANNELS = (
     "ball_y_mm", "ball_velocity_mm_per_ms", "intact_bonds", "kinetic_energy_mJ",
     "rotational_energy_mJ", "bond_energy_mJ", "contact_energy_mJ", "rod_energy_mJ",
     "ball_contact_energy_mJ", "gravity_potential_mJ", "ball_work_mJ", "ball_kinetic_energy_mJ",
-    "touching_contacts",
+    "touching_contacts", "bond_elastic_energy_mJ",
 )
 N_CH = len(CHANNELS)
 

@@ -69,7 +69,9 @@ def update_particles(P, B, C, W, ball, prm, iprm, scratch):
     c = (ball[B_X], ball[B_Y], ball[B_Z])
     ball_r = prm[P_BALL_R]
     gx, gy, gz = prm[P_GX], prm[P_GY], prm[P_GZ]
-    x, v, q, w = P.x, P.v, P.q, P.w
+    # arrays are taken out of the named tuples first: numba drops writes made through a
+    # named-tuple field inside prange
+    x, v, q, w, Fp, Mp = P.x, P.v, P.q, P.w, P.F, P.M
     for i in prange(x.shape[0]):
         fx = 0.0
         fy = 0.0
@@ -128,12 +130,12 @@ def update_particles(P, B, C, W, ball, prm, iprm, scratch):
         fx += m * gx
         fy += m * gy
         fz += m * gz
-        P.F[i, 0] = fx
-        P.F[i, 1] = fy
-        P.F[i, 2] = fz
-        P.M[i, 0] = mx
-        P.M[i, 1] = my
-        P.M[i, 2] = mz
+        Fp[i, 0] = fx
+        Fp[i, 1] = fy
+        Fp[i, 2] = fz
+        Mp[i, 0] = mx
+        Mp[i, 1] = my
+        Mp[i, 2] = mz
         pe = -m * (gx * x[i, 0] + gy * x[i, 1] + gz * x[i, 2])
         # semi-implicit Euler
         a = dt / m
@@ -261,7 +263,8 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
                 pick_rod_bonded(P.x, W.rod_tagged, prm[P_ROD_BAND], W.rod_bonded)
             istate[IS_REBUILD] = 0
             istate[IS_NREBUILD] += 1
-        bond_forces(P.x, P.q, B.i, B.j, B.D, B.const, B.alive, B.F, B.M, B.crit, B.energy)
+        bond_forces(P.x, P.q, B.i, B.j, B.D, B.const, B.alive, B.F, B.M, B.crit, B.energy,
+                    B.bend)
         if use_contacts:
             contact_forces(P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive,
                            iprm[I_CONTACT_DELAY] != 0, C.T, prm[P_CY],
@@ -316,6 +319,7 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
             row[9] = sums[S_KE]
             row[10] = sums[S_KROT]
             row[11] = chunked_sum(B.energy)
+            row[19] = row[11] + chunked_sum(B.bend)
             ce = 0.0
             nt = 0
             if use_contacts:

@@ -1,0 +1,276 @@
+"""`silcsim submit`: a campaign as SLURM job arrays.
+
+The manifest (<output>/jobs.parquet) lists every job; each submission gets a folder
+<output>/slurm/submit-NNN/ with an index file (line i: the job index and id run by array
+task i) and the array script rendered from slurm/array.sh.tmpl. Only unfinished jobs are
+submitted (done, running and still-queued ones are left alone; failed ones only with
+retry_failed), so re-submitting after a time-out or a crash finishes the campaign.
+Arrays larger than slurm.array_limit (the cluster's MaxArraySize - 1) are split.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from ..errors import ConfigError, SilcsimError
+from .expand import Campaign, Job, SLURM_KEYS, check_slurm_value, write_manifest
+from .store import atomic_write_text, job_state, slurm_active_jobs
+
+__all__ = ["render_script", "submit_campaign", "template_text", "Submission",
+           "DEFAULT_TEMPLATE", "read_index_file"]
+
+#: used when the package is installed without the repository's slurm/ folder; a test
+#: checks it is identical to slurm/array.sh.tmpl
+DEFAULT_TEMPLATE = """\
+#!/bin/bash
+# silcsim campaign "{{campaign}}": {{n_tasks}} job(s) as a SLURM job array.
+# Rendered by `silcsim submit` from slurm/array.sh.tmpl; submit again with
+#   sbatch {{script}}
+# Array task i runs the job on line i+1 of the index file ({{index_file}}),
+# whose results go to <output>/jobs/<job id>/ (summary.parquet last: the job is done).
+#SBATCH --job-name={{job_name}}
+#SBATCH --array={{array}}
+#SBATCH --ntasks={{ntasks}}
+#SBATCH --cpus-per-task={{cpus_per_task}}
+#SBATCH --output={{log_pattern}}
+#SBATCH --chdir={{workdir}}
+{{sbatch_lines}}
+set -eo pipefail
+{{setup}}
+export NUMBA_NUM_THREADS="${SLURM_CPUS_PER_TASK:-1}"
+export OMP_NUM_THREADS="${SLURM_CPUS_PER_TASK:-1}"
+{{launcher}}{{silcsim}} run-job {{manifest}} --index "$SLURM_ARRAY_TASK_ID" --index-file {{index_file}}
+"""
+
+_PLACEHOLDER = re.compile(r"\{\{\s*([a-z_]+)\s*\}\}")
+SUBMISSIONS = "submissions.jsonl"
+
+
+def template_path() -> Path | None:
+    env = os.environ.get("SILCSIM_SLURM_TEMPLATE")
+    if env:
+        p = Path(env)
+        if not p.is_file():
+            raise ConfigError(f"SILCSIM_SLURM_TEMPLATE: template not found: {p}")
+        return p
+    p = Path(__file__).resolve().parents[2] / "slurm" / "array.sh.tmpl"
+    return p if p.is_file() else None
+
+
+def template_text() -> str:
+    p = template_path()
+    return p.read_text() if p else DEFAULT_TEMPLATE
+
+
+def render(template: str, values: dict) -> str:
+    def sub(m):
+        k = m.group(1)
+        if k not in values:
+            raise ConfigError(f"slurm template: unknown placeholder {{{{{k}}}}}; known: "
+                              f"{', '.join(sorted(values))}")
+        return str(values[k])
+
+    text = _PLACEHOLDER.sub(sub, template)
+    # drop the blank lines empty optional blocks leave behind
+    return re.sub(r"\n{3,}", "\n\n", text)
+
+
+def _no_space(path: Path, what: str) -> str:
+    s = str(path)
+    if any(c.isspace() for c in s):
+        raise ConfigError(f"{what}: SLURM cannot take paths with spaces in #SBATCH lines: {s}")
+    return s
+
+
+def slurm_settings(camp: Campaign, flags: dict | None = None) -> dict:
+    """The campaign's slurm block with the CLI flags laid over it (validated)."""
+    s = dict(camp.slurm)
+    for k, v in (flags or {}).items():
+        if v is not None:
+            if k not in SLURM_KEYS:
+                raise ConfigError(f"submit: unknown slurm setting {k}")
+            s[k] = check_slurm_value(k, v, "--")
+    return s
+
+
+def default_command() -> str:
+    return f"{shlex.quote(sys.executable)} -m silcsim.cli"
+
+
+def render_script(camp: Campaign, settings: dict, *, n_tasks: int, index_file: Path,
+                  script: Path, mpi_ranks: int = 1) -> str:
+    """The array script for one submission of n_tasks array tasks."""
+    logs = camp.output / "slurm" / "logs"
+    array = f"0-{n_tasks - 1}" if n_tasks > 1 else "0"
+    if settings.get("max_parallel"):
+        array += f"%{settings['max_parallel']}"
+    lines = []
+    for key, opt in (("partition", "partition"), ("time", "time"), ("mem", "mem"),
+                     ("account", "account"), ("qos", "qos"), ("constraint", "constraint")):
+        if settings.get(key):
+            lines.append(f"#SBATCH --{opt}={settings[key]}")
+    for extra in settings.get("sbatch") or []:
+        extra = extra.strip()
+        if not extra.startswith("-"):
+            raise ConfigError(f"slurm.sbatch: {extra!r} is not an sbatch option (e.g. "
+                              f"--exclusive or --gres=gpu:1)")
+        lines.append(f"#SBATCH {extra}")
+    launcher = ""
+    if mpi_ranks > 1:
+        launcher = (f"srun --mpi={settings.get('mpi') or 'pmi2'} --ntasks={mpi_ranks} "
+                    f"--cpus-per-task=${{SLURM_CPUS_PER_TASK:-1}} ")
+    values = {
+        "campaign": camp.name, "n_tasks": n_tasks,
+        "job_name": settings.get("job_name") or f"silcsim-{camp.name}",
+        "array": array, "ntasks": mpi_ranks,
+        "cpus_per_task": settings.get("cpus_per_task") or 1,
+        "log_pattern": _no_space(logs, "output") + "/%A_%a.out",
+        "workdir": _no_space(camp.output, "output"),
+        "sbatch_lines": "\n".join(lines),
+        "setup": "\n".join(settings.get("setup") or []),
+        "launcher": launcher,
+        "silcsim": settings.get("command") or default_command(),
+        "manifest": shlex.quote(str(camp.manifest_path)),
+        "index_file": shlex.quote(str(index_file)),
+        "script": shlex.quote(str(script)),
+    }
+    return render(template_text(), values)
+
+
+def read_index_file(path, position: int) -> tuple[int, str]:
+    """(job index, job id) of array task `position` (0-based line) of an index file."""
+    p = Path(path)
+    try:
+        lines = p.read_text().split("\n")
+    except OSError as e:
+        raise SilcsimError(f"--index-file {p}: cannot read it ({e.strerror})") from None
+    lines = [ln for ln in lines if ln.strip()]
+    if not 0 <= position < len(lines):
+        raise SilcsimError(f"--index {position}: the index file {p} has {len(lines)} "
+                           f"line(s) (array tasks 0..{len(lines) - 1})")
+    parts = lines[position].split()
+    try:
+        return int(parts[0]), parts[1]
+    except (IndexError, ValueError):
+        raise SilcsimError(f"{p}: line {position + 1} is not '<job index> <job id>'") from None
+
+
+class Submission(dict):
+    """{n, script, index_file, jobs (ids), indices, command, slurm_job_id}"""
+
+
+def _next_number(sdir: Path) -> int:
+    nums = [int(m.group(1)) for p in sdir.glob("submit-*")
+            if (m := re.fullmatch(r"submit-(\d+)", p.name))] if sdir.is_dir() else []
+    return max(nums, default=0) + 1
+
+
+def _earlier(sdir: Path) -> list[dict]:
+    f = sdir / SUBMISSIONS
+    out = []
+    if f.is_file():
+        for line in f.read_text().splitlines():
+            try:
+                out.append(json.loads(line))
+            except ValueError:
+                pass
+    return out
+
+
+def submit_campaign(camp: Campaign, jobs: list[Job], *, flags: dict | None = None,
+                    dry_run: bool = False, retry_failed: bool = False, force: bool = False,
+                    echo=print) -> list[Submission]:
+    """Write the manifest and array script(s) of the unfinished jobs and sbatch them
+    (dry_run: print the sbatch commands and scripts, write and submit nothing)."""
+    settings = slurm_settings(camp, flags)
+    if not dry_run and not shutil.which("sbatch"):
+        raise SilcsimError("submit: sbatch not found (not a SLURM login node?); "
+                           "--dry-run prints the script without submitting")
+    sdir = camp.output / "slurm"
+    active = slurm_active_jobs() if not dry_run else None
+    queued: set[str] = set()
+    if active is not None and not force:
+        for sub in _earlier(sdir):
+            if str(sub.get("slurm_job_id")) in active:
+                queued.update(sub.get("jobs", []))
+    todo, n_done, n_failed, n_running, n_queued = [], 0, 0, 0, 0
+    for j in jobs:
+        st = job_state(j.out_dir, active)
+        if st == "done":
+            n_done += 1
+        elif st == "running":
+            n_running += 1
+        elif j.job_id in queued:
+            n_queued += 1
+        elif st == "failed" and not retry_failed:
+            n_failed += 1
+        else:
+            todo.append(j)
+    notes = []
+    if n_done:
+        notes.append(f"{n_done} done")
+    if n_running:
+        notes.append(f"{n_running} running")
+    if n_queued:
+        notes.append(f"{n_queued} still queued from an earlier submission (--force to "
+                     f"submit them again)")
+    if n_failed:
+        notes.append(f"{n_failed} failed (--retry-failed to submit them again)")
+    if not todo:
+        echo(f"submit: nothing to submit for {camp.name}: {len(jobs)} jobs"
+             + (f" ({', '.join(notes)})" if notes else ""))
+        return []
+    ranks = max(j.mpi_ranks for j in todo)
+    limit = int(settings.get("array_limit") or 1000)
+    chunks = [todo[i:i + limit] for i in range(0, len(todo), limit)]
+    if not dry_run:
+        write_manifest(camp, jobs)
+        (sdir / "logs").mkdir(parents=True, exist_ok=True)
+    n0 = _next_number(sdir)
+    subs: list[Submission] = []
+    for c, chunk in enumerate(chunks):
+        sub_dir = sdir / f"submit-{n0 + c:03d}"
+        index_file, script = sub_dir / "indices.txt", sub_dir / "array.sh"
+        text = render_script(camp, settings, n_tasks=len(chunk), index_file=index_file,
+                             script=script, mpi_ranks=ranks)
+        cmd = ["sbatch", "--parsable", str(script)]
+        sub = Submission(n=n0 + c, script=str(script), index_file=str(index_file),
+                         jobs=[j.job_id for j in chunk], indices=[j.index for j in chunk],
+                         command=shlex.join(cmd), text=text, slurm_job_id=None)
+        if dry_run:
+            echo(f"# {shlex.join(cmd)}")
+            echo(f"# {index_file}: {len(chunk)} line(s) '<job index> <job id>', e.g. "
+                 f"'{chunk[0].index} {chunk[0].job_id}'")
+            echo(text.rstrip("\n"))
+            subs.append(sub)
+            continue
+        sub_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(index_file, "".join(f"{j.index} {j.job_id}\n" for j in chunk))
+        atomic_write_text(script, text)
+        os.chmod(script, 0o755)
+        try:
+            res = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        except (OSError, subprocess.SubprocessError) as e:
+            raise SilcsimError(f"submit: sbatch could not run ({e})") from None
+        if res.returncode != 0:
+            msg = " ".join((res.stderr or res.stdout).split()) or f"exit code {res.returncode}"
+            raise SilcsimError(f"submit: sbatch refused {script}: {msg}")
+        jid = res.stdout.strip().split(";")[0].strip()
+        sub["slurm_job_id"] = jid
+        rec = {k: v for k, v in sub.items() if k != "text"}
+        rec["time"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        with open(sdir / SUBMISSIONS, "a") as f:
+            f.write(json.dumps(rec) + "\n")
+        echo(f"submitted {len(chunk)} job(s) of {camp.name} as SLURM array {jid} "
+             f"(script {script}; logs {sdir / 'logs'}/{jid}_*.out)")
+        subs.append(sub)
+    if notes:
+        echo(f"not submitted: {', '.join(notes)}")
+    return subs

@@ -1,0 +1,180 @@
+"""The on-disk state of a campaign: one folder per job, its state read from marker files.
+
+    <output>/jobs.parquet             manifest (silcsim expand / run / submit)
+    <output>/campaign.json|yaml       what the study is
+    <output>/jobs/<job_id>/           one job (run_job's outputs)
+        summary.parquet               written last and atomically: the job is done
+        running.json                  a process is running it (host, pid, SLURM ids)
+        error.json                    it failed: one-line error, log path, attempts
+        log.txt                       its stdout/stderr
+    <output>/slurm/                   submissions: scripts, index files, SLURM logs
+
+A job's state is done > running > failed > interrupted (running.json left by a process
+that is gone) > pending. Every marker is written to a temporary name and renamed.
+"""
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+from pathlib import Path
+
+__all__ = ["atomic_write_text", "atomic_write_bytes", "job_state", "job_states",
+           "read_error", "read_summaries", "process_alive", "process_start_time",
+           "STATES", "SUMMARY", "ERROR", "RUNNING", "LOG"]
+
+SUMMARY = "summary.parquet"
+ERROR = "error.json"
+RUNNING = "running.json"
+LOG = "log.txt"
+STATES = ("done", "failed", "running", "interrupted", "pending")
+
+
+def atomic_write_bytes(path, data: bytes) -> None:
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "wb") as f:
+        f.write(data)
+    os.replace(tmp, path)
+
+
+def atomic_write_text(path, text: str) -> None:
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def process_start_time(pid: int) -> int | None:
+    """Start time of a process (clock ticks since boot, /proc/<pid>/stat), None if gone."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            stat = f.read().decode(errors="replace")
+        return int(stat.rsplit(")", 1)[1].split()[19])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def process_alive(info: dict) -> bool | None:
+    """Is the process a running.json names still alive? None when it ran on another host
+    (cannot tell from here)."""
+    if info.get("host") != socket.gethostname():
+        return None
+    pid = info.get("pid")
+    if not isinstance(pid, int):
+        return False
+    st = process_start_time(pid)
+    if st is None:
+        return False
+    want = info.get("pid_start")
+    return want is None or st == want
+
+
+def running_info() -> dict:
+    pid = os.getpid()
+    info = {"host": socket.gethostname(), "pid": pid, "pid_start": process_start_time(pid),
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    for k in ("SLURM_JOB_ID", "SLURM_ARRAY_JOB_ID", "SLURM_ARRAY_TASK_ID"):
+        if k in os.environ:
+            info[k.lower()] = os.environ[k]
+    return info
+
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def read_error(out_dir) -> dict | None:
+    return _read_json(Path(out_dir) / ERROR)
+
+
+def job_state(out_dir, slurm_active: set | None = None) -> str:
+    """done | running | failed | interrupted | pending for one job folder.
+    slurm_active: ids of the SLURM jobs still in the queue (to judge a running.json from
+    another host); None = unknown (such a job counts as running)."""
+    d = Path(out_dir)
+    if (d / SUMMARY).exists():
+        return "done"
+    info = _read_json(d / RUNNING)
+    if info is not None:
+        alive = process_alive(info)
+        if alive is None and slurm_active is not None and info.get("slurm_job_id"):
+            alive = (info.get("slurm_job_id") in slurm_active
+                     or info.get("slurm_array_job_id") in slurm_active)
+        if alive or alive is None:
+            return "running"
+    if (d / ERROR).exists():
+        return "failed"
+    if info is not None:
+        return "interrupted"
+    return "pending"
+
+
+def job_states(results_dir, manifest=None, slurm_active: set | None = None):
+    """One row per manifest job: job_id, index, label, state, error, log, out_dir; and
+    `extra`: job folders under <results>/jobs that the manifest no longer lists (from an
+    earlier version of the campaign), as a second return value."""
+    import pandas as pd
+
+    from .expand import JOBS_DIR, read_manifest
+
+    results = Path(results_dir)
+    df = read_manifest(results) if manifest is None else manifest
+    rows = []
+    for r in df[["job_id", "index", "label", "out_dir"]].itertuples(index=False):
+        st = job_state(r.out_dir, slurm_active)
+        err = read_error(r.out_dir) if st == "failed" else None
+        rows.append({"job_id": r.job_id, "index": int(r.index), "label": r.label, "state": st,
+                     "error": (err or {}).get("error"), "log": (err or {}).get("log"),
+                     "attempts": (err or {}).get("attempts"), "out_dir": r.out_dir})
+    known = set(df["job_id"])
+    jdir = results / JOBS_DIR
+    extra = sorted(p.name for p in jdir.iterdir() if p.is_dir() and p.name not in known) \
+        if jdir.is_dir() else []
+    return pd.DataFrame(rows, columns=["job_id", "index", "label", "state", "error", "log",
+                                       "attempts", "out_dir"]), extra
+
+
+def read_summaries(results_dir):
+    """The summary rows of every finished job of the manifest, one per job (a partial
+    campaign gives the finished ones)."""
+    import pandas as pd
+
+    from .expand import read_manifest
+
+    df = read_manifest(results_dir)
+    parts = []
+    for r in df[["job_id", "index", "out_dir"]].itertuples(index=False):
+        p = Path(r.out_dir) / SUMMARY
+        if p.exists():
+            s = pd.read_parquet(p)
+            s.insert(0, "job_index", int(r.index))
+            parts.append(s)
+    if not parts:
+        return pd.DataFrame()
+    return pd.concat(parts, ignore_index=True)
+
+
+def slurm_active_jobs() -> set | None:
+    """Job ids (plain and array master ids) of the current user's queued or running SLURM
+    jobs; None when squeue is unavailable."""
+    import shutil
+    import subprocess
+
+    if not shutil.which("squeue"):
+        return None
+    try:
+        user = os.environ.get("USER") or __import__("getpass").getuser()
+        res = subprocess.run(["squeue", "-h", "-u", user, "-o", "%i %F %A"],
+                             capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if res.returncode != 0:
+        return None
+    ids: set = set()
+    for line in res.stdout.split("\n"):
+        for tok in line.split():
+            ids.add(tok.split("_")[0])
+            ids.add(tok)
+    return ids

@@ -1,0 +1,457 @@
+"""Dynamics of bonded systems (SPEC 3.1, 3.2): energy and momentum conservation, bond
+failure in tension and shear and the frictional contact that follows, thread-count
+independence, checkpoint continuation and the time-step rule."""
+import math
+
+import numba
+import numpy as np
+import pytest
+
+from silcsim.engine import (Ball, Material, Rod, Simulation, bond_constants, bond_strain_energy,
+                            brittle_beam_bond, time_step)
+
+KR, KS, KB, KT, FN_MAX, FS_MAX, MB_MAX, MT_MAX, L0, LEVER1, LEVER2 = range(11)
+
+
+def qaxis(axis, angle):
+    axis = np.asarray(axis, float)
+    axis = axis / np.linalg.norm(axis)
+    return np.r_[math.cos(angle / 2), math.sin(angle / 2) * axis]
+
+
+def random_unit(rng):
+    v = rng.normal(size=3)
+    return v / np.linalg.norm(v)
+
+
+def perp_unit(u, rng):
+    v = rng.normal(size=3)
+    v -= v.dot(u) * u
+    return v / np.linalg.norm(v)
+
+
+def fcc_cluster(n_cells=3, radius=0.5):
+    a = 2 * radius * math.sqrt(2)
+    base = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
+    x = np.array([(np.array([i, j, k]) + b) * a for i in range(n_cells)
+                  for j in range(n_cells) for k in range(n_cells) for b in base])
+    d = np.linalg.norm(x[:, None] - x[None], axis=2)
+    i, j = np.nonzero(np.triu(np.abs(d - 2 * radius) < 1e-9, 1))
+    return x, np.full(len(x), radius), np.c_[i, j]
+
+
+def kernel(x1, x2, q1, q2, D, c):
+    F, M1, M2, fn, fs, mt, mb = brittle_beam_bond(
+        tuple(map(float, x1)), tuple(map(float, x2)), tuple(map(float, q1)),
+        tuple(map(float, q2)), tuple(map(float, D)), c[KR], c[KS], c[KB], c[KT], c[L0],
+        c[LEVER1], c[LEVER2])
+    return np.array(F), np.array(M1), np.array(M2), fn, fs, mt, mb
+
+
+def momenta(sim):
+    P = sim.particles
+    p = (P.m[:, None] * P.v).sum(axis=0)
+    L = (np.cross(P.x, P.m[:, None] * P.v) + P.inertia[:, None] * P.w).sum(axis=0)
+    p_scale = (P.m * np.linalg.norm(P.v, axis=1)).sum()
+    L_scale = (np.linalg.norm(P.x, axis=1) * P.m * np.linalg.norm(P.v, axis=1)
+               + P.inertia * np.linalg.norm(P.w, axis=1)).sum()
+    return p, L, p_scale, L_scale
+
+
+# --- energy and momentum -----------------------------------------------------------------
+def two_particle(r1, r2, seed, axial_only=False):
+    rng = np.random.default_rng(seed)
+    u = random_unit(rng)
+    x = np.array([[0.0, 0, 0], (r1 + r2) * u]) + rng.normal(size=3)
+    v = rng.normal(size=(2, 3)) * 1e-3
+    w = rng.normal(size=(2, 3)) * 1e-3 / min(r1, r2)
+    if axial_only:  # stretch and twist only
+        v = np.outer(v @ u, u)
+        w = np.outer(w @ u, u)
+    v -= (v * np.array([[r1**3], [r2**3]])).sum(axis=0) / (r1**3 + r2**3)  # no drift
+    return dict(positions=x, radii=[r1, r2], bonds=[[0, 1]], velocities=v,
+                angular_velocities=w)
+
+
+def lattice(seed):
+    rng = np.random.default_rng(seed)
+    x, r, bonds = fcc_cluster(3)
+    v = rng.normal(size=x.shape) * 1e-3
+    v -= v.mean(axis=0)
+    w = rng.normal(size=x.shape) * 2e-3
+    return dict(positions=x, radii=r, bonds=bonds, velocities=v, angular_velocities=w)
+
+
+NOT_CONSERVATIVE = pytest.mark.xfail(strict=True, reason=(
+    "ESyS's brittle beam is not conservative for unequal radii: the shear moments use lever "
+    "arms d*r_i/L0 (golden vectors: M2/M1 = r2/r1), so a closed shear+bend cycle returns "
+    "~6 % less work than it took. silcsim keeps ESyS's model (SPEC 3.2); the energy then "
+    "stays bounded (3.5-5 % over 100k steps) but is not conserved."))
+
+SYSTEMS = {
+    "pair-equal-1": lambda: two_particle(0.5, 0.5, 1),
+    "pair-equal-2": lambda: two_particle(0.5, 0.5, 2),
+    "pair-unequal-1": lambda: two_particle(0.5, 0.35, 1),
+    "pair-unequal-2": lambda: two_particle(0.5, 0.35, 2),
+    "pair-axial-only": lambda: two_particle(0.5, 0.35, 3, axial_only=True),
+    "fcc-108": lambda: lattice(4),
+}
+_RUNS = {}
+
+
+def conservation_run(name, steps=10_000, chunk=1000):
+    """10,000 undamped steps, no gravity/rod/ball. dt_factor 0.1: at ESyS's 0.2 the
+    semi-implicit Euler energy error of the 12-coordinated lattice's rotational modes is
+    itself ~2 % (measured with a work-consistent bond energy; it scales as dt^2)."""
+    if name not in _RUNS:
+        sim = Simulation(**SYSTEMS[name](), density=1e-3, materials=[Material(1000.0, 0.25)],
+                         gravity=0.0, contacts=True, dt_factor=0.1, threads=1)
+        p0, L0_, ps, Ls = momenta(sim)
+        dp, dL = 0.0, 0.0
+        for _ in range(steps // chunk):
+            sim.run(chunk)
+            p, L, *_ = momenta(sim)
+            dp = max(dp, np.max(np.abs(p - p0)))
+            dL = max(dL, np.max(np.abs(L - L0_)))
+        E = sim.total_energy()
+        s = sim.series()
+        assert len(E) == steps and sim.n_broken == 0
+        # energy is exchanged between kinetic and elastic forms
+        assert s["bond_energy_mJ"].max() > 0.2 * E[0]
+        _RUNS[name] = (E, dp / ps, dL / Ls)
+    return _RUNS[name]
+
+
+@pytest.mark.parametrize("name", list(SYSTEMS))
+def test_undamped_bonded_system_conserves_momentum(name):
+    """sum m v and sum (x cross m v + I w) to round-off. (The shear force direction comes
+    from r (r.D) - D rho^2 for nearly parallel r, D: its relative round-off is eps/gamma,
+    hence 1e-9 rather than 1e-14 for the angular momentum over 10,000 steps.)"""
+    E, dp, dL = conservation_run(name)
+    assert dp < 1e-12, dp
+    assert dL < 1e-9, dL
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=NOT_CONSERVATIVE) if "unequal" in n
+                                  else n for n in SYSTEMS])
+def test_undamped_bonded_system_conserves_total_energy(name):
+    E, dp, dL = conservation_run(name)
+    dev = np.max(np.abs(E - E[0])) / E[0]
+    assert dev < 0.01, f"total energy varies by {100 * dev:.2f} % over 10,000 steps"
+
+
+# --- the bond's stored energy against the work done on it --------------------------------
+def quasi_static_work(mode, r1, r2, amp=1e-3, n=400):
+    """Deform one bond quasi-statically (particle 2 moved or rotated, particle 1 fixed) and
+    return (work done on it, stored energy at the end)."""
+    rng = np.random.default_rng(21)
+    u = random_unit(rng)
+    e = perp_unit(u, rng)
+    L = r1 + r2
+    c = bond_constants(L * u, r1, r2, 1000.0, 0.25, 1e30, 1.0)[0]
+    x1 = np.zeros(3)
+    one = np.array([1.0, 0, 0, 0])
+
+    def state(t):
+        if mode == "stretch":
+            return x1 + (L + t) * u, one
+        if mode == "shear":
+            return x1 + L * u + t * e, one
+        if mode == "twist":
+            return x1 + L * u, qaxis(u, t)
+        return x1 + L * u, qaxis(e, t)   # bend
+
+    def loads(t):
+        x2, q2 = state(t)
+        F, M1, M2, fn, fs, mt, mb = kernel(x1, x2, one, q2, L * u, c)
+        # work-consistent energy: ESyS's stored energy counts bending as mb^2/2kb, but the
+        # bending moment kb*theta/2 does kb*theta^2/4 = mb^2/kb of work
+        return -F, M2, (bond_strain_energy(fn, fs, mt, mb, c[KR], c[KS], c[KB], c[KT])
+                        + 0.5 * mb * mb / c[KB])
+
+    ts = np.linspace(0, amp * (L if mode in ("stretch", "shear") else 1.0), n + 1)
+    W = 0.0
+    for a, b in zip(ts[:-1], ts[1:]):
+        F2, M2, _ = loads(0.5 * (a + b))
+        xa, xb = state(a)[0], state(b)[0]
+        dphi = (b - a) * (u if mode == "twist" else e)
+        W -= F2 @ (xb - xa) + (M2 @ dphi if mode in ("twist", "bend") else 0.0)
+    return W, loads(ts[-1])[2]
+
+
+@pytest.mark.parametrize("mode", ["stretch", "shear", "twist", "bend"])
+def test_stored_bond_energy_equals_work_done_on_the_bond(mode):
+    """The bond's elastic energy (bond_elastic_energy_mJ: SPEC 3.2's stored energy with the
+    bending term doubled) must be the work the loads did (else no energy balance)."""
+    W, E = quasi_static_work(mode, 0.5, 0.5)
+    assert W > 0
+    assert E == pytest.approx(W, rel=2e-3), f"{mode}: stored {E:.6g}, work done {W:.6g}"
+
+
+@pytest.mark.parametrize("radii", [(0.5, 0.5), pytest.param((0.5, 0.3), marks=NOT_CONSERVATIVE)],
+                         ids=["equal", "unequal"])
+def test_bond_does_no_net_work_around_a_closed_deformation_cycle(radii):
+    """A conservative bond returns the work put in around a closed path: move particle 2
+    sideways by s, rotate it by theta (bend), move it back, rotate it back."""
+    r1, r2 = radii
+    L = r1 + r2
+    u = np.array([0.0, 0, 1])
+    e = np.array([0.0, 1, 0])
+    a = np.cross(u, e) * -1.0   # rotation axis perpendicular to u and e
+    c = bond_constants(L * u, r1, r2, 1000.0, 0.25, 1e30, 1.0)[0]
+    s_amp, th_amp = 1e-3 * L, 1e-3
+    corners = [(0, 0), (s_amp, 0), (s_amp, th_amp), (0, th_amp), (0, 0)]
+    one = np.array([1.0, 0, 0, 0])
+    W = 0.0
+    scale = 0.0
+    n = 200
+    for (sa, ta), (sb, tb) in zip(corners[:-1], corners[1:]):
+        for k in range(n):
+            f0, f1 = k / n, (k + 1) / n
+            sm = sa + (sb - sa) * (f0 + f1) / 2
+            tm = ta + (tb - ta) * (f0 + f1) / 2
+            F, M1, M2, *_ = kernel(np.zeros(3), L * u + sm * e, one, qaxis(a, tm) if tm else one,
+                                   L * u, c)
+            dW = -(-F) @ ((sb - sa) / n * e) - M2 @ ((tb - ta) / n * a)
+            W += dW
+            scale += abs(dW)
+    assert abs(W) < 1e-3 * scale, f"net work around the cycle {W:.3g} (|work| {scale:.3g})"
+
+
+# --- bond failure ------------------------------------------------------------------------
+Y, NU, COH, TAN = 1000.0, 0.25, 2.0, 0.6
+R = 0.5
+
+
+def _pair(u):
+    x1 = np.array([0.3, -0.2, 0.1])
+    sim = Simulation(np.array([x1, x1 + 2 * R * u]), [R, R], masses=[1.0, 1.0], bonds=[[0, 1]],
+                     materials=[Material(Y, NU, cohesion=COH, tan_angle=TAN)], gravity=0.0,
+                     dt=1e-4, contacts=True, check_dt=False, threads=1)
+    return sim, x1
+
+
+def _step_at(sim, x1, x2, v2=(0, 0, 0)):
+    """One step with prescribed positions (particle 1 at x1, 2 at x2, no rotation, at rest
+    except v2); returns the force and moments applied to particles 1 and 2."""
+    P = sim.particles
+    P.x[0], P.x[1] = x1, x2
+    P.q[:] = [1.0, 0, 0, 0]
+    P.v[:] = 0.0
+    P.v[1] = v2
+    P.w[:] = 0.0
+    v_before = P.v.copy()
+    sim.run(1)
+    F = P.m[:, None] * (P.v - v_before) / sim.dt
+    M = P.inertia[:, None] * P.w / sim.dt
+    return F, M
+
+
+def _drive_to_failure(sim, x1, path, kmax):
+    """Step along path(k) until the bond is gone; returns the step that removed it."""
+    B = sim.bonds
+    for k in range(kmax):
+        F, _ = _step_at(sim, x1, path(k))
+        if not B.alive[0]:
+            return k
+    raise AssertionError("bond did not break")
+
+
+def _expected_after_failure(sim, x1, u, e):
+    """After failure: separated -> no force (no tension); pushed together -> repulsive
+    kn (L0 - d); sliding -> tangential spring ks ds (friction)."""
+    L = 2 * R
+    kn = math.pi * Y * (L / 2) ** 2 / L
+    ks = math.pi * Y / (2 * (1 + NU)) * (L / 2) ** 2 / L
+    F, M = _step_at(sim, x1, x1 + (L + 1e-3) * u)
+    assert np.max(np.abs(F)) == 0.0 and np.max(np.abs(M)) == 0.0
+    dc = 2e-3
+    F, M = _step_at(sim, x1, x1 + (L - dc) * u)
+    np.testing.assert_allclose(F[0], -kn * dc * u, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(F[1], kn * dc * u, rtol=1e-9, atol=1e-12)
+    assert np.max(np.abs(M)) < 1e-12
+    vt = 0.5
+    F, M = _step_at(sim, x1, x1 + (L - dc) * u, v2=vt * e)  # sticking (|T| << mu N)
+    T = ks * vt * sim.dt
+    assert T < 0.6 * kn * dc
+    np.testing.assert_allclose(F[0], -kn * dc * u + T * e, rtol=1e-9, atol=1e-12)
+    F, M = _step_at(sim, x1, x1 + (L + 1e-3) * u)   # pulled apart again: nothing
+    assert np.max(np.abs(F)) == 0.0
+
+
+def test_bond_breaks_in_pure_tension_at_the_tension_cutoff_then_only_contact():
+    rng = np.random.default_rng(8)
+    u = random_unit(rng)
+    e = perp_unit(u, rng)
+    sim, x1 = _pair(u)
+    c = sim.bonds.const[0]
+    A = math.pi * R**2
+    fn_max = A * COH / TAN
+    assert c[FN_MAX] == pytest.approx(fn_max)
+    kr = c[KR]
+    step = fn_max / kr / 300            # 300 steps to failure
+    L = 2 * R
+
+    def path(k):
+        return x1 + (L + k * step) * u
+
+    kb = _drive_to_failure(sim, x1, path, 1000)
+    # the criterion was first exceeded at step kb - 1 (that step still carried the bond)
+    fn = [kr * (np.linalg.norm(path(k) - x1) - L) for k in range(kb)]
+    first = next(k for k, f in enumerate(fn) if f > fn_max)
+    assert sim.bonds.break_step[0] == kb == first + 1
+    assert fn_max < fn[first] <= fn_max + kr * step * (1 + 1e-9)
+    assert sim.series()["intact_bonds"].iloc[first] == 1
+    assert sim.series()["intact_bonds"].iloc[kb] == 0
+    _expected_after_failure(sim, x1, u, e)
+
+
+def test_bond_breaks_in_pure_shear_at_A_times_cohesion_then_only_contact():
+    rng = np.random.default_rng(9)
+    u = random_unit(rng)
+    e = perp_unit(u, rng)
+    sim, x1 = _pair(u)
+    c = sim.bonds.const[0]
+    A = math.pi * R**2
+    fs_max = A * COH
+    assert c[FS_MAX] == pytest.approx(fs_max)
+    L = 2 * R
+    ks = c[KS]
+    dphi = fs_max / (ks * L) / 300      # particle 2 moved around particle 1 at |d| = L0
+
+    def path(k):
+        return x1 + L * (math.cos(k * dphi) * u + math.sin(k * dphi) * e)
+
+    kb = _drive_to_failure(sim, x1, path, 1000)
+    fs = [ks * L * k * dphi for k in range(kb)]        # ks L0 gamma
+    first = next(k for k, f in enumerate(fs) if f > fs_max)
+    assert sim.bonds.break_step[0] == kb == first + 1
+    assert fs_max < fs[first] <= fs_max + ks * L * dphi * (1 + 1e-9)
+    _expected_after_failure(sim, x1, u, e)
+
+
+def test_compression_raises_the_shear_capacity():
+    """Shear a pre-compressed bond: it fails later than an unloaded one, at
+    fs/Fs_max = 1 + |fn|/Fn_max."""
+    rng = np.random.default_rng(10)
+    u = random_unit(rng)
+    e = perp_unit(u, rng)
+    sim, x1 = _pair(u)
+    c = sim.bonds.const[0]
+    L = 2 * R
+    comp = 0.3 * c[FN_MAX] / c[KR]        # compressed to fn = -0.3 Fn_max
+    dphi = c[FS_MAX] / (c[KS] * L) / 300
+
+    def path(k):
+        return x1 + (L - comp) * (math.cos(k * dphi) * u + math.sin(k * dphi) * e)
+
+    kb = _drive_to_failure(sim, x1, path, 2000)
+    fs_at_break = c[KS] * L * (kb - 1) * dphi
+    assert fs_at_break / c[FS_MAX] == pytest.approx(1.3, abs=2 / 300)
+
+
+# --- determinism, checkpoints, time step -------------------------------------------------
+def impact_system(threads=1):
+    x, r, bonds = fcc_cluster(4)
+    x[:, 1] += r[0] + 1e-3 - x[:, 1].min()
+    y_top = (x[:, 1] + r).max()
+    Ymod = 1000.0
+    return Simulation(
+        x, r, density=1e-3, bonds=bonds,
+        materials=[Material(Ymod, 0.25, cohesion=3.0, tan_angle=1.0, friction=0.6)],
+        rod=Rod(stiffness=0.1 * Ymod, bond_distance=2.5 * 0.5),
+        ball=Ball(radius=5.0, centre=(x[:, 0].mean(), y_top + 5.0 + 0.01, x[:, 2].mean()),
+                  stiffness=4 * Ymod, mode="kinematic", speed=2.0, ramp_steps=50),
+        gravity=9.81e-3, threads=threads)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 Numba threads")
+def test_one_and_two_threads_give_bit_identical_series():
+    out = []
+    for threads in (1, 2):
+        sim = impact_system(threads)
+        sim.run(600)
+        out.append((sim.series().to_numpy(), sim.particles.x.copy(), sim.particles.q.copy(),
+                    sim.bonds.alive.copy(), sim.contacts.T.copy()))
+    s1, s2 = out
+    assert s1[0][-1, 8] < s1[0][0, 8], "the test should break some bonds"
+    assert s1[0][:, -1].max() > 0, "the test should have frictional contacts"
+    assert s1[0][:, 4].max() > 0, "the ball should press on the specimen"
+    for a, b in zip(s1, s2):
+        assert np.array_equal(a, b)
+
+
+def test_checkpoint_continuation_is_bit_identical(tmp_path):
+    a = impact_system()
+    a.run(350)
+    a.save_checkpoint(tmp_path / "ck.npz")
+    a.run(250)
+    b = impact_system()
+    b.load_checkpoint(tmp_path / "ck.npz")
+    assert b.step == 350
+    b.run(250)
+    sa, sb = a.series(), b.series()
+    assert len(sa) == len(sb) == 600
+    assert sa.iloc[-1]["intact_bonds"] < sa.iloc[0]["intact_bonds"]
+    assert np.array_equal(sa.to_numpy(), sb.to_numpy())
+    for name in ("x", "v", "q", "w"):
+        assert np.array_equal(getattr(a.particles, name), getattr(b.particles, name)), name
+    assert np.array_equal(a.bonds.alive, b.bonds.alive)
+    assert np.array_equal(a.contacts.T, b.contacts.T)
+    assert np.array_equal(a.ball_position, b.ball_position)
+
+
+def test_time_step_rule():
+    # SPEC 3.1 and the ESyS reference run (rho 1.6e-3, Rmin 0.16, Rmax 0.64, Y 3350)
+    assert time_step(1.6e-3, 0.16, 0.64, 3350.0) == pytest.approx(1.2768119502177702e-05,
+                                                                 rel=1e-12)
+    for rho, rmin, rmax, Ymod, f in [(2.7e-3, 0.1, 0.3, 5e4, 0.2), (1e-3, 0.5, 0.5, 10.0, 0.1)]:
+        want = f * math.sqrt((4 / 3) * math.pi * rho * rmin**3 / (math.pi * Ymod * rmax))
+        assert time_step(rho, rmin, rmax, Ymod, dt_factor=f) == pytest.approx(want, rel=1e-14)
+    # the default of a Simulation
+    x = np.array([[0.0, 0, 0], [2.0, 0, 0], [0, 3.0, 0]])
+    r = [0.2, 0.5, 0.35]
+    sim = Simulation(x, r, density=2e-3, materials=[Material(3000.0)], gravity=0.0, threads=1)
+    assert sim.dt == pytest.approx(time_step(2e-3, 0.2, 0.5, 3000.0), rel=1e-14)
+
+
+def test_integrator_is_semi_implicit_euler_with_quaternion_update():
+    """SPEC 3.1: m = rho 4/3 pi r^3, I = 2/5 m r^2, v += F/m dt, x += v dt, w += M/I dt,
+    q += dt/2 (0, w) (x) q with the new w, then normalised; gravity m g along -y."""
+    rng = np.random.default_rng(12)
+    x0 = rng.normal(size=(3, 3)) * 10
+    r = np.array([0.3, 0.5, 0.2])
+    v0 = rng.normal(size=(3, 3))
+    w0 = rng.normal(size=(3, 3)) * 50
+    q0 = rng.normal(size=(3, 4))
+    q0 /= np.linalg.norm(q0, axis=1)[:, None]
+    g = 9.81e-3
+    dt = 1e-3
+    sim = Simulation(x0, r, density=RHO_INT, velocities=v0, angular_velocities=w0,
+                     orientations=q0, gravity=g, dt=dt, contacts=True, threads=1)
+    P = sim.particles
+    m = RHO_INT * 4 / 3 * np.pi * r**3
+    np.testing.assert_allclose(P.m, m, rtol=1e-14)
+    np.testing.assert_allclose(P.inertia, 0.4 * m * r**2, rtol=1e-14)
+    x, v, w, q = x0.copy(), v0.copy(), w0.copy(), q0.copy()
+    for _ in range(5):
+        sim.run(1)
+        v[:, 1] -= g * dt
+        x += v * dt
+        for i in range(3):
+            qw = np.r_[0.0, w[i]]
+            a0, a1, a2, a3 = qw
+            b0, b1, b2, b3 = q[i]
+            dq = np.array([a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+                           a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+                           a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+                           a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0])
+            q[i] = q[i] + 0.5 * dt * dq
+            q[i] /= np.linalg.norm(q[i])
+        np.testing.assert_allclose(P.v, v, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(P.x, x, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(P.w, w, rtol=1e-13)
+        np.testing.assert_allclose(P.q, q, rtol=1e-12, atol=1e-14)
+
+
+RHO_INT = 2.5e-3
