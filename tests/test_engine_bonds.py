@@ -15,8 +15,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from silcsim.engine import (Material, Simulation, bond_constants, bond_failure_criterion,
-                            bond_strain_energy, brittle_beam_bond)
+from silcsim.engine import (
+    Material,
+    Simulation,
+    bond_constants,
+    bond_failure_criterion,
+    bond_strain_energy,
+    brittle_beam_bond,
+)
 
 GOLDEN = Path("/work/shared/reference/esys/esys_bond_golden.json")
 if not GOLDEN.exists():  # the repository sits in <root>/main, the reference in <root>/shared

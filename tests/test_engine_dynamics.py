@@ -7,8 +7,16 @@ import numba
 import numpy as np
 import pytest
 
-from silcsim.engine import (Ball, Material, Rod, Simulation, bond_constants, bond_strain_energy,
-                            brittle_beam_bond, time_step)
+from silcsim.engine import (
+    Ball,
+    Material,
+    Rod,
+    Simulation,
+    bond_constants,
+    bond_strain_energy,
+    brittle_beam_bond,
+    time_step,
+)
 
 KR, KS, KB, KT, FN_MAX, FS_MAX, MB_MAX, MT_MAX, L0, LEVER1, LEVER2 = range(11)
 

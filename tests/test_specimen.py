@@ -10,9 +10,24 @@ import pytest
 from scipy.spatial import cKDTree
 
 from silcsim.errors import SilcsimError
-from silcsim.specimen import (Box, Cylinder, Mesh, Specimen, build_specimen,
-                              find_bonds, load_npz, min_gap, pack, read_geo, save_npz,
-                              shape_from_meta, summary, tag_rod_band, write_geo, write_vtu)
+from silcsim.specimen import (
+    Box,
+    Cylinder,
+    Mesh,
+    Specimen,
+    build_specimen,
+    find_bonds,
+    load_npz,
+    min_gap,
+    pack,
+    read_geo,
+    save_npz,
+    shape_from_meta,
+    summary,
+    tag_rod_band,
+    write_geo,
+    write_vtu,
+)
 
 ESYS = Path(__file__).resolve().parents[2] / "shared" / "reference" / "esys"
 if not ESYS.is_dir():

@@ -7,8 +7,17 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from silcsim.errors import SilcsimError
-from silcsim.specimen import (BOND_INTERFACE, BOND_STRONG, BOND_WEAK, Specimen, add_cracks,
-                              assign_phases, bonds_crossing, build_specimen, find_bonds)
+from silcsim.specimen import (
+    BOND_INTERFACE,
+    BOND_STRONG,
+    BOND_WEAK,
+    Specimen,
+    add_cracks,
+    assign_phases,
+    bonds_crossing,
+    build_specimen,
+    find_bonds,
+)
 
 
 @pytest.fixture(scope="module")

@@ -95,7 +95,6 @@ def voxel_stress(positions, radii, pair_i, pair_j, force_on_i, contact_points=No
     """
     x = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     r = np.asarray(radii, dtype=np.float64).ravel()
-    n = len(x)
     i = np.asarray(pair_i, dtype=np.int64).ravel()
     j = np.asarray(pair_j, dtype=np.int64).ravel()
     f = np.asarray(force_on_i, dtype=np.float64).reshape(-1, 3)

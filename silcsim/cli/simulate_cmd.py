@@ -8,9 +8,12 @@ import click
 
 from ..errors import SilcsimError
 
-_HEADLINE = [("fracture_force_N", "fracture force", "N"), ("time_of_peak_ms", "time of peak", "ms"),
-             ("stiffness_N_per_mm", "stiffness", "N/mm"), ("fracture_energy_mJ", "fracture energy", "mJ"),
-             ("broken_bonds_end_pct", "broken bonds (end)", "%"), ("n_fragments", "fragments", ""),
+_HEADLINE = [("fracture_force_N", "fracture force", "N"),
+             ("time_of_peak_ms", "time of peak", "ms"),
+             ("stiffness_N_per_mm", "stiffness", "N/mm"),
+             ("fracture_energy_mJ", "fracture energy", "mJ"),
+             ("broken_bonds_end_pct", "broken bonds (end)", "%"),
+             ("n_fragments", "fragments", ""),
              ("wall_time_s", "wall time", "s")]
 
 

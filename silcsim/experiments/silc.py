@@ -122,7 +122,8 @@ def build_silc(cfg: dict, spec: Specimen | None = None):
                      threads=run["threads"], ke_limit=1e3 * max(ball_energy, 1.0),
                      contact_after_break=run["contact_after_break"])
     sim.step = step0
-    info = dict(n_rod_bonded_start=int(np.sum(sim.walls.rod_bonded)), dt_ms=dt, impact_speed_mm_per_ms=v0, ball_start_y_mm=y0, first_step=step0,
+    info = dict(n_rod_bonded_start=int(np.sum(sim.walls.rod_bonded)), dt_ms=dt,
+                impact_speed_mm_per_ms=v0, ball_start_y_mm=y0, first_step=step0,
                 contact_step=contact_step, first_contact_travel_mm=travel, specimen_top_mm=top)
     return sim, spec, info
 
@@ -284,7 +285,8 @@ def _write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason) -> dic
         "time_contact_analytic_ms": info["contact_step"] * sim.dt,
         "impact_speed_m_per_s": info["impact_speed_mm_per_ms"],
         "stop_reason": stop_reason, "wall_time_s": wall, "setup_time_s": t_setup,
-        "particle_steps_per_s": spec.n_particles * (sim.step - info["first_step"]) / max(wall, 1e-9),
+        "particle_steps_per_s": (spec.n_particles * (sim.step - info["first_step"])
+                                 / max(wall, 1e-9)),
         "damage_pct": float(spec.meta.get("damage_pct", 0.0) or 0.0), "fsa_mm2": fsa,
         "nfsa_mm2": nfsa, "grade_achieved": float(spec.meta.get("grade_achieved", 0.0) or 0.0),
         "solid_fraction": float(spec.meta.get("solid_fraction", np.nan) or np.nan),

@@ -21,7 +21,8 @@ def read_geo(path: str | os.PathLike) -> Specimen:
     try:
         return _parse_geo(lines, path)
     except (ValueError, IndexError) as e:
-        raise SilcsimError(f"specimen.from_geo: {path} is not a valid LSMGeometry file ({e})") from None
+        raise SilcsimError(f"specimen.from_geo: {path} is not a valid LSMGeometry file "
+                           f"({e})") from None
 
 
 def _parse_geo(lines: list[str], path: Path) -> Specimen:
