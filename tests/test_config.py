@@ -9,9 +9,20 @@ from pathlib import Path
 import pytest
 import yaml
 
-from silcsim.config import (DEFAULTS, SCHEMA, config_hash, dump_yaml, flatten, load_config,
-                            load_raw, parse_override, parse_quantity, resolve, schema_markdown,
-                            set_dotted)
+from silcsim.config import (
+    DEFAULTS,
+    SCHEMA,
+    config_hash,
+    dump_yaml,
+    flatten,
+    load_config,
+    load_raw,
+    parse_override,
+    parse_quantity,
+    resolve,
+    schema_markdown,
+    set_dotted,
+)
 from silcsim.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,5 +1,4 @@
 """`silcsim simulate` end to end: outputs, bad configs as one-line errors, kill + resume."""
-import os
 import signal
 import subprocess
 import sys

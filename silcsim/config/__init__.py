@@ -8,8 +8,17 @@ which DEFAULTS, the validation in resolve() and docs/config.md are derived. Reso
 configs are plain nested dicts in internal units (mm, ms, N, g, MPa, g/mm^3, mm/ms^2,
 kHz); bad input raises a one-line silcsim.errors.ConfigError naming the key.
 """
-from .loader import (config_hash, deep_merge, dump_yaml, flatten, load_config, load_raw,
-                     parse_override, resolve, set_dotted)
+from .loader import (
+                     config_hash,
+                     deep_merge,
+                     dump_yaml,
+                     flatten,
+                     load_config,
+                     load_raw,
+                     parse_override,
+                     resolve,
+                     set_dotted,
+)
 from .schema import DEFAULTS, FIELDS, SCHEMA, SECTIONS, Field, schema_markdown
 from .units import DIMENSIONS, parse_quantity
 

@@ -12,15 +12,49 @@ import numpy as np
 import pandas as pd
 
 from ..errors import SimulationError
-from .bonds import L0, bond_constants
+from .bonds import bond_constants
 from .neighbours import adjacency
-from .state import (B_VX, B_VY, B_VZ, B_X, B_Y, B_Z, BALL_DYNAMIC, BALL_KINEMATIC, BALL_NONE,
-                    CHANNELS, I_BALL_MODE, I_CONTACT_DELAY, I_CONTACTS, I_ROD_CONTACT, I_ROD_REBOND, N_BALL,
-                    N_CH, N_IPRM, N_PRM, P_BALL_M, P_BALL_R, P_BALL_RAMP, P_BALL_V0, P_CNU,
-                    P_CY, P_DT, P_GX, P_GY, P_GZ, P_KE_LIMIT, P_MU_D, P_MU_S, P_RMAX,
-                    P_ROD_BAND, P_SKIN, ST_BLOWUP, Bonds, Contacts, Particles, Walls)
+from .state import (
+    B_VX,
+    B_VY,
+    B_VZ,
+    B_X,
+    B_Y,
+    B_Z,
+    BALL_DYNAMIC,
+    BALL_KINEMATIC,
+    BALL_NONE,
+    CHANNELS,
+    I_BALL_MODE,
+    I_CONTACT_DELAY,
+    I_CONTACTS,
+    I_ROD_CONTACT,
+    I_ROD_REBOND,
+    N_BALL,
+    N_CH,
+    N_IPRM,
+    N_PRM,
+    P_BALL_M,
+    P_BALL_R,
+    P_BALL_RAMP,
+    P_BALL_V0,
+    P_CNU,
+    P_CY,
+    P_DT,
+    P_GY,
+    P_KE_LIMIT,
+    P_MU_D,
+    P_MU_S,
+    P_RMAX,
+    P_ROD_BAND,
+    P_SKIN,
+    ST_BLOWUP,
+    Bonds,
+    Contacts,
+    Particles,
+    Walls,
+)
 from .stepper import IS_BROKEN, IS_REBUILD, N_ISTATE, N_SCRATCH, advance, pick_rod_bonded
-
 
 SMALL_SYSTEM = 3000   # particles; below it `threads=0` runs on one thread
 

@@ -14,11 +14,46 @@ from numba import njit, prange
 from .bonds import bond_forces
 from .contacts import contact_forces
 from .neighbours import adjacency, build_pairs, carry_history, find_pair_bonds
-from .state import (B_FX, B_FY, B_FZ, B_VX, B_VY, B_VZ, B_WORK, B_X, B_Y, B_Z, BALL_DYNAMIC,
-                    BALL_KINEMATIC, BALL_NONE, I_BALL_MODE, I_CONTACT_DELAY, I_CONTACTS, I_ROD_CONTACT,
-                    I_ROD_REBOND, N_CH, P_BALL_M, P_BALL_R, P_BALL_RAMP, P_BALL_V0, P_CNU,
-                    P_CY, P_DT, P_GX, P_GY, P_GZ, P_KE_LIMIT, P_MU_D, P_MU_S, P_RMAX,
-                    P_ROD_BAND, P_SKIN, ST_BLOWUP, ST_BUFFER_FULL, ST_DONE, Contacts)
+from .state import (
+    B_FX,
+    B_FY,
+    B_FZ,
+    B_VX,
+    B_VY,
+    B_VZ,
+    B_WORK,
+    B_X,
+    B_Y,
+    B_Z,
+    BALL_DYNAMIC,
+    BALL_KINEMATIC,
+    BALL_NONE,
+    I_BALL_MODE,
+    I_CONTACT_DELAY,
+    I_CONTACTS,
+    I_ROD_CONTACT,
+    I_ROD_REBOND,
+    P_BALL_M,
+    P_BALL_R,
+    P_BALL_RAMP,
+    P_BALL_V0,
+    P_CNU,
+    P_CY,
+    P_DT,
+    P_GX,
+    P_GY,
+    P_GZ,
+    P_KE_LIMIT,
+    P_MU_D,
+    P_MU_S,
+    P_RMAX,
+    P_ROD_BAND,
+    P_SKIN,
+    ST_BLOWUP,
+    ST_BUFFER_FULL,
+    ST_DONE,
+    Contacts,
+)
 from .walls import ball_contact_force, rod_force
 
 # per-particle scratch columns, reduced every step
