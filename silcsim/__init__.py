@@ -23,6 +23,10 @@ def _numba_cache_dir() -> str:
 
 
 _os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
+# OpenMP threads that spin while waiting collapse when a core is shared (2 threads on a
+# busy 2-core node ran slower than one); passive waiting costs ~15 % on an idle machine.
+# Set OMP_WAIT_POLICY=ACTIVE for dedicated nodes.
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 try:  # numba may already be imported by the caller
     import numba as _numba
 
