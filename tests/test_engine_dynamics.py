@@ -17,6 +17,7 @@ from silcsim.engine import (
     brittle_beam_bond,
     time_step,
 )
+from silcsim.engine.state import CHANNELS
 
 KR, KS, KB, KT, FN_MAX, FS_MAX, MB_MAX, MT_MAX, L0, LEVER1, LEVER2 = range(11)
 
@@ -382,9 +383,12 @@ def test_one_and_two_threads_give_bit_identical_series():
         out.append((sim.series().to_numpy(), sim.particles.x.copy(), sim.particles.q.copy(),
                     sim.bonds.alive.copy(), sim.contacts.T.copy()))
     s1, s2 = out
-    assert s1[0][-1, 8] < s1[0][0, 8], "the test should break some bonds"
-    assert s1[0][:, -1].max() > 0, "the test should have frictional contacts"
-    assert s1[0][:, 4].max() > 0, "the ball should press on the specimen"
+    ch = list(CHANNELS)
+    bonds, touching, ball = (ch.index(c) for c in ("intact_bonds", "touching_contacts",
+                                                   "ball_force_N"))
+    assert s1[0][-1, bonds] < s1[0][0, bonds], "the test should break some bonds"
+    assert s1[0][:, touching].max() > 0, "the test should have frictional contacts"
+    assert s1[0][:, ball].max() > 0, "the ball should press on the specimen"
     for a, b in zip(s1, s2):
         assert np.array_equal(a, b)
 

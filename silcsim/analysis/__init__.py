@@ -33,6 +33,7 @@ from .signals import (
     stiffness,
 )
 from .stress import principal_stresses, von_mises, voxel_grid, voxel_stress
+from .stress_strain import peak_stress, poisson_ratio, youngs_modulus
 
 __all__ = [
     "THESIS_SIEVES_MM", "broken_bond_radii", "equivalent_diameter", "fragment_labels",
@@ -42,4 +43,5 @@ __all__ = [
     "fracture_energy_triangle", "fracture_force", "lognormal_cdf", "lowpass",
     "sample_interval", "silc_measures", "stiffness",
     "principal_stresses", "von_mises", "voxel_grid", "voxel_stress",
+    "peak_stress", "poisson_ratio", "youngs_modulus",
 ]

@@ -427,7 +427,7 @@ def _cross_checks(c: dict) -> None:
         raise ConfigError(f"analysis.stiffness_range: must be increasing [from, to], "
                           f"got [{a:g}, {b:g}]")
     ball = c["ball"]
-    if ball["speed"] is None:
+    if ball["speed"] is None and c.get("experiment", "silc") == "silc":
         if ball["mode"] == "kinematic" and ball["drop_height"] == 0:
             raise ConfigError("ball.drop_height: a kinematic ball needs a drop height > 0 "
                               "(or set ball.speed)")

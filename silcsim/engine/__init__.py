@@ -1,9 +1,9 @@
 """silcsim.engine: the ESyS-compatible bonded-particle DEM core (SPEC 3)."""
 from .bonds import bond_constants, bond_failure_criterion, bond_strain_energy, brittle_beam_bond
 from .contacts import frictional_contact
-from .simulation import Ball, Material, Rod, Simulation, time_step
+from .simulation import Ball, Material, Platens, Rod, Simulation, time_step
 from .state import CHANNELS
 
-__all__ = ["Ball", "Material", "Rod", "Simulation", "time_step", "CHANNELS", "bond_constants",
+__all__ = ["Ball", "Material", "Platens", "Rod", "Simulation", "time_step", "CHANNELS", "bond_constants",
            "brittle_beam_bond", "bond_failure_criterion", "bond_strain_energy",
            "frictional_contact"]

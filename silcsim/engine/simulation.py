@@ -48,6 +48,7 @@ from .state import (
     P_RMAX,
     P_ROD_BAND,
     P_SKIN,
+    P_WALL_RAMP,
     ST_BLOWUP,
     Bonds,
     Contacts,
@@ -81,6 +82,21 @@ class Rod:
 
 
 @dataclass
+class Platens:
+    """Two platens for uniaxial compression / direct tension (SPEC 6): particles whose
+    centre lies within `band` of the specimen's bottom (top) are glued, normal direction
+    only, to the bottom (top) platen with k_i = stiffness * pi * r_i. The platens move
+    apart (tension) or together (compression) at a relative `speed` reached linearly over
+    `ramp_steps`. The bottom platen's force is the rod_force_N channel, the top's
+    top_force_N (both compression positive)."""
+    stiffness: float
+    band: float
+    speed: float
+    mode: str = "compression"       # compression | tension
+    ramp_steps: int = 10000
+
+
+@dataclass
 class Ball:
     """The spherical impactor (SPEC 3.5). stiffness: k_i = stiffness * pi * r_i (= ksb*Y)."""
     radius: float
@@ -109,8 +125,8 @@ class Simulation:
     def __init__(self, positions, radii, *, density=None, masses=None, bonds=None,
                  bond_material=None, materials=None, contact_material=None, dt=None,
                  dt_factor=0.2, gravity=9.81e-3, skin=None, rod: Rod | None = None,
-                 ball: Ball | None = None, velocities=None, angular_velocities=None,
-                 orientations=None, tags=None, contacts=True, record_every=1, threads=0,
+                 ball: Ball | None = None, platens: Platens | None = None, velocities=None,
+                 angular_velocities=None, orientations=None, tags=None, contacts=True, record_every=1, threads=0,
                  ke_limit=math.inf, check_dt=True, contact_after_break="immediate"):
         x = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3).copy()
         r = np.ascontiguousarray(radii, dtype=np.float64).ravel().copy()
@@ -181,7 +197,20 @@ class Simulation:
             mode = {"kinematic": BALL_KINEMATIC, "dynamic": BALL_DYNAMIC}[ball.mode]
             ballstate[B_X], ballstate[B_Y], ballstate[B_Z] = ball.centre
             ballstate[B_VY] = -ball.speed if mode == BALL_DYNAMIC else 0.0
-        self.walls = Walls(rod_k, rod_bonded, rod_tagged, ball_k)
+        top_bonded = np.zeros(n, dtype=np.uint8)
+        wall_v = np.zeros(2)
+        self.platens = platens
+        if platens is not None:
+            if rod is not None:
+                raise ValueError("give either rod or platens")
+            rod_k = platens.stiffness * np.pi * r
+            lo, hi = float(x[:, 1].min()), float(x[:, 1].max())
+            rod_bonded = (x[:, 1] < lo + platens.band).astype(np.uint8)
+            top_bonded = ((x[:, 1] > hi - platens.band) & (rod_bonded == 0)).astype(np.uint8)
+            sign = {"compression": 1.0, "tension": -1.0}[platens.mode]
+            wall_v[:] = (0.5 * sign * platens.speed, -0.5 * sign * platens.speed)
+        self.walls = Walls(rod_k, rod_bonded, rod_tagged, ball_k, top_bonded, np.zeros(2),
+                           wall_v)
         self.ball_state = ballstate
         rmin, rmax = (float(r.min()), float(r.max())) if n else (1.0, 1.0)
         if dt is None:
@@ -207,6 +236,8 @@ class Simulation:
             prm[P_BALL_RAMP] = ball.ramp_steps
         if rod is not None:
             prm[P_ROD_BAND] = rod.bond_distance
+        if platens is not None:
+            prm[P_WALL_RAMP] = platens.ramp_steps
         iprm = np.zeros(N_IPRM, dtype=np.int64)
         iprm[I_BALL_MODE] = mode
         iprm[I_ROD_CONTACT] = int(rod is not None and rod.contact)

@@ -54,12 +54,15 @@ class Walls(NamedTuple):
     rod_bonded: np.ndarray  # (N,) uint8, currently glued to the rod
     rod_tagged: np.ndarray  # (N,) uint8, eligible for the rod glue (esys_rebond)
     ball_k: np.ndarray      # (N,) ball contact stiffness k = ksb*pi*r
+    top_bonded: np.ndarray  # (N,) uint8, glued to the top platen (UCS / tension tests)
+    wall_d: np.ndarray      # (2,) displacement along y of the rod/bottom platen and the top
+    wall_v: np.ndarray      # (2,) their target velocities (reached after P_WALL_RAMP steps)
 
 
 # float parameters (prm)
 (P_DT, P_GX, P_GY, P_GZ, P_SKIN, P_RMAX, P_CY, P_CNU, P_MU_S, P_MU_D, P_BALL_R, P_BALL_M,
- P_BALL_V0, P_BALL_RAMP, P_ROD_BAND, P_KE_LIMIT) = range(16)
-N_PRM = 16
+ P_BALL_V0, P_BALL_RAMP, P_ROD_BAND, P_KE_LIMIT, P_WALL_RAMP) = range(17)
+N_PRM = 17
 # integer parameters (iprm)
 I_BALL_MODE, I_ROD_CONTACT, I_ROD_REBOND, I_CONTACTS, I_CONTACT_DELAY = range(5)
 N_IPRM = 5
@@ -74,7 +77,8 @@ CHANNELS = (
     "ball_y_mm", "ball_velocity_mm_per_ms", "intact_bonds", "kinetic_energy_mJ",
     "rotational_energy_mJ", "bond_energy_mJ", "contact_energy_mJ", "rod_energy_mJ",
     "ball_contact_energy_mJ", "gravity_potential_mJ", "ball_work_mJ", "ball_kinetic_energy_mJ",
-    "touching_contacts", "bond_elastic_energy_mJ",
+    "touching_contacts", "bond_elastic_energy_mJ", "top_force_N", "bottom_disp_mm",
+    "top_disp_mm",
 )
 N_CH = len(CHANNELS)
 

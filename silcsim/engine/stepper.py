@@ -49,16 +49,18 @@ from .state import (
     P_RMAX,
     P_ROD_BAND,
     P_SKIN,
+    P_WALL_RAMP,
     ST_BLOWUP,
     ST_BUFFER_FULL,
     ST_DONE,
     Contacts,
 )
-from .walls import ball_contact_force, rod_force
+from .walls import ball_contact_force, platen_glue_force, rod_force
 
 # per-particle scratch columns, reduced every step
-S_ROD_F, S_ROD_E, S_BFX, S_BFY, S_BFZ, S_BALL_E, S_KE, S_KROT, S_PE, S_DISP2 = range(10)
-N_SCRATCH = 10
+(S_ROD_F, S_ROD_E, S_BFX, S_BFY, S_BFZ, S_BALL_E, S_KE, S_KROT, S_PE, S_DISP2,
+ S_TOP_F) = range(11)
+N_SCRATCH = 11
 # integer run state (istate)
 IS_REBUILD, IS_NREBUILD, IS_BROKEN = range(3)
 N_ISTATE = 3
@@ -104,6 +106,8 @@ def update_particles(P, B, C, W, ball, prm, iprm, scratch):
     c = (ball[B_X], ball[B_Y], ball[B_Z])
     ball_r = prm[P_BALL_R]
     gx, gy, gz = prm[P_GX], prm[P_GY], prm[P_GZ]
+    d_bottom = W.wall_d[0]
+    d_top = W.wall_d[1]
     # arrays are taken out of the named tuples first: numba drops writes made through a
     # named-tuple field inside prange
     x, v, q, w, Fp, Mp = P.x, P.v, P.q, P.w, P.F, P.M
@@ -148,8 +152,13 @@ def update_particles(P, B, C, W, ball, prm, iprm, scratch):
                     my += C.M[p, 4]
                     mz += C.M[p, 5]
         fr, er = rod_force(x[i, 1], P.x0[i, 1], P.r[i], W.rod_k[i], W.rod_bonded[i] != 0,
-                           rod_contact)
+                           rod_contact, d_bottom)
         fy += fr
+        ft = 0.0
+        if W.top_bonded[i]:
+            ft, et = platen_glue_force(x[i, 1], P.x0[i, 1], W.rod_k[i], d_top)
+            fy += ft
+            er += et
         bfx = 0.0
         bfy = 0.0
         bfz = 0.0
@@ -218,6 +227,7 @@ def update_particles(P, B, C, W, ball, prm, iprm, scratch):
         scratch[i, S_KROT] = 0.5 * P.inertia[i] * (wa0 * wa0 + wa1 * wa1 + wa2 * wa2)
         scratch[i, S_PE] = pe
         scratch[i, S_DISP2] = d0 * d0 + d1 * d1 + d2 * d2
+        scratch[i, S_TOP_F] = -ft
 
 
 @njit(cache=True, parallel=True)
@@ -282,6 +292,10 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
             dyb = -kinematic_ball_step(k, prm[P_BALL_RAMP], prm[P_BALL_V0], dt)
             ball[B_Y] += dyb
             ball[B_VY] = dyb / dt
+        # prescribed platen motion (UCS / tension): ramped like the ball
+        for wi in range(2):
+            if W.wall_v[wi] != 0.0:
+                W.wall_d[wi] += kinematic_ball_step(k, prm[P_WALL_RAMP], W.wall_v[wi], dt)
         # bonds that failed in the previous step are removed now
         for b in range(nb):
             if B.alive[b] and B.crit[b] > 1.0:
@@ -355,6 +369,9 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
             row[10] = sums[S_KROT]
             row[11] = chunked_sum(B.energy)
             row[19] = row[11] + chunked_sum(B.bend)
+            row[20] = sums[S_TOP_F]
+            row[21] = W.wall_d[0]
+            row[22] = W.wall_d[1]
             ce = 0.0
             nt = 0
             if use_contacts:

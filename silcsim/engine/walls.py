@@ -5,20 +5,28 @@ from numba import njit
 
 
 @njit(cache=True)
-def rod_force(y, y0, r, k, bonded, contact):
-    """y force of the rod on one particle and its elastic energy.
+def rod_force(y, y0, r, k, bonded, contact, d):
+    """y force of the rod (plane y = d, normal +y) on one particle and its elastic energy.
 
-    Rod-bonded particles: a glue spring k on the normal displacement since t=0
-    (tension and compression); the others: a repulsive contact k*(r - y) when y < r.
-    The rod force (compression positive) is the sum of these y forces.
+    Rod-bonded particles: a glue spring k on the normal displacement since t=0 relative
+    to the rod's own (tension and compression); the others: a repulsive contact
+    k*(r - (y - d)) when closer than r. The rod force (compression positive) is the sum
+    of these y forces.
     """
     if bonded:
-        dy = y - y0
+        dy = y - y0 - d
         return -k * dy, 0.5 * k * dy * dy
-    if contact and y < r:
-        pen = r - y
+    if contact and y - d < r:
+        pen = r - (y - d)
         return k * pen, 0.5 * k * pen * pen
     return 0.0, 0.0
+
+
+@njit(cache=True)
+def platen_glue_force(y, y0, k, d):
+    """Normal-only glue spring of a particle to a platen displaced by d since t=0."""
+    dy = y - y0 - d
+    return -k * dy, 0.5 * k * dy * dy
 
 
 @njit(cache=True)

@@ -1,4 +1,4 @@
-"""silcsim.experiments: the virtual tests (SILC; UCS and tension come with calibration)."""
+"""silcsim.experiments: the virtual tests: SILC impact, uniaxial compression, direct tension."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -15,7 +15,11 @@ def run_job(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool = 
         from .silc import run_silc
         return run_silc(cfg, Path(out_dir), progress=progress, resume=resume,
                         checkpoint_every=checkpoint_every)
-    raise SilcsimError(f"experiment: '{kind}' is not available yet (use silc)")
+    if kind in ("ucs", "tension"):
+        from .ucs import run_ucs
+        return run_ucs(cfg, Path(out_dir), progress=progress, resume=resume,
+                       checkpoint_every=checkpoint_every)
+    raise SilcsimError(f"experiment: unknown experiment '{kind}' (use silc, ucs or tension)")
 
 
 __all__ = ["run_job"]

@@ -1,0 +1,134 @@
+"""Virtual uniaxial compression (UCS) and direct tension tests (SPEC 6, thesis ch. 3).
+
+A cylinder standing along y: spheres within platens.bond_distance of each end are glued
+(normal direction only, k = rod.stiffness_factor x Yb x pi x r) to a platen; the platens
+move together (ucs) or apart (tension) at a relative platens.speed reached linearly over
+platens.ramp_steps. Stress = mean platen force / initial cross-section; axial strain from
+the mean heights of two sphere layers at 25 % and 75 % of the height; diametral strain
+from a ring of surface spheres at mid-height. Y and nu come from the linear part of the
+rising branch, UCS / UTS is the peak stress.
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import __version__
+from ..analysis import peak_stress, poisson_ratio, youngs_modulus
+from ..config import config_hash, dump_yaml, flatten
+from ..engine import Platens, Simulation, time_step
+from ..errors import ConfigError
+from .common import load_specimen, materials, specimen_mass, write_json, write_parquet
+from .silc import nominal_radii
+
+SAMPLE_EVERY = 50          # steps between stress-strain samples
+CHECK_EVERY = 1000         # steps between stop checks
+
+
+def measurement_sets(x0: np.ndarray, r: np.ndarray, rmax: float):
+    """Indices of the 25 % and 75 % height layers and the mid-height surface ring."""
+    y = x0[:, 1]
+    lo, hi = float((y - r).min()), float((y + r).max())
+    h = hi - lo
+    band = max(rmax, 0.02 * h)
+    l25 = np.flatnonzero(np.abs(y - (lo + 0.25 * h)) < band)
+    l75 = np.flatnonzero(np.abs(y - (lo + 0.75 * h)) < band)
+    rho = np.hypot(x0[:, 0], x0[:, 2])
+    mid = np.abs(y - (lo + 0.5 * h)) < band
+    ring = np.flatnonzero(mid & (rho + r > (rho + r)[mid].max() - 2.0 * rmax))
+    return l25, l75, ring, h
+
+
+def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every=None) -> dict:
+    """Run one compression or tension test; writes stress_strain.parquet and summary."""
+    kind = cfg["experiment"]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    sc = cfg["specimen"]
+    if sc.get("from_geo") is None and sc["shape"] == "cylinder" and sc["axis"] != "y":
+        raise ConfigError(f"specimen.axis: {kind} tests load along y; use axis: y")
+    spec = load_specimen(sc)
+    m = cfg["material"]
+    Y = m["youngs_modulus"]
+    rmin, rmax = nominal_radii(spec, sc)
+    run = cfg["run"]
+    dt = run["dt"] or time_step(m["density"], rmin, rmax, Y, run["dt_factor"])
+    pl = cfg["platens"]
+    platens = Platens(stiffness=cfg["rod"]["stiffness_factor"] * Y, band=pl["bond_distance"],
+                      speed=pl["speed"], mode="compression" if kind == "ucs" else "tension",
+                      ramp_steps=pl["ramp_steps"])
+    mats = materials(cfg)
+    sim = Simulation(spec.positions, spec.radii, density=m["density"], bonds=spec.bonds,
+                     bond_material=spec.bond_material, materials=mats, dt=dt,
+                     gravity=cfg["gravity"], skin=run["skin_factor"] * rmin, platens=platens,
+                     tags=spec.tags, record_every=SAMPLE_EVERY, threads=run["threads"],
+                     contact_after_break=run["contact_after_break"])
+    (out / "config.yaml").write_text(dump_yaml(cfg))
+    x0 = spec.positions
+    l25, l75, ring, height = measurement_sets(x0, spec.radii, rmax)
+    if len(l25) == 0 or len(l75) == 0 or len(ring) == 0:
+        raise ConfigError("specimen.resolution: too coarse to define strain-gauge layers; "
+                          "use a finer resolution")
+    radius = float(np.max(np.hypot(x0[:, 0], x0[:, 2]) + spec.radii))
+    area = math.pi * radius**2
+    gauge0 = x0[l75, 1].mean() - x0[l25, 1].mean()
+    ring_r0 = np.hypot(x0[ring, 0], x0[ring, 2]).mean()
+    max_steps = run["max_steps"] or int(math.ceil(run["duration"] / dt))
+    sign = 1.0 if kind == "ucs" else -1.0
+    rows = []
+    stop_reason = "duration"
+    while sim.step < max_steps:
+        sim.run(min(SAMPLE_EVERY, max_steps - sim.step))
+        x = sim.particles.x
+        rec = sim.records()[-1]
+        gauge = x[l75, 1].mean() - x[l25, 1].mean()
+        ring_r = np.hypot(x[ring, 0], x[ring, 2]).mean()
+        fb, ft = rec[2], rec[20]
+        rows.append((sim.step, sim.time, (gauge - gauge0) / gauge0, (ring_r - ring_r0) / ring_r0,
+                     sign * 0.5 * (fb + ft) / area, fb, ft, sim.n_broken))
+        if sim.step % CHECK_EVERY == 0 and sim.n_broken > 0:
+            s = np.array([row[4] for row in rows])
+            k = int(np.argmax(s))
+            if k < len(s) - 1 and s[-1] < run["stop_force_fraction"] * s[k]:
+                stop_reason = "failed"
+                break
+    ss = pd.DataFrame(rows, columns=["step", "time_ms", "axial_strain", "diametral_strain",
+                                     "stress_MPa", "bottom_force_N", "top_force_N",
+                                     "broken_bonds"])
+    # compression: report strains and stress as positive numbers in their loading sense
+    ea = -sign * ss["axial_strain"].to_numpy()
+    ed = -sign * ss["diametral_strain"].to_numpy()
+    st = ss["stress_MPa"].to_numpy()
+    lo, hi = cfg["analysis"]["stiffness_range"]
+    Ym = youngs_modulus(ea, st, lo, hi)
+    nu = poisson_ratio(ea, ed, st, lo, hi)
+    peak = peak_stress(st)
+    k = int(np.nanargmax(st)) if len(st) else 0
+    row = {f"config.{key}": v for key, v in flatten(cfg).items()}
+    row.update({
+        "job_id": config_hash(cfg), "silcsim_version": __version__, "status": "done",
+        "experiment": kind, "n_particles": spec.n_particles, "n_bonds": sim.n_bonds,
+        "r_min_mm": spec.r_min, "r_max_mm": spec.r_max,
+        "specimen_mass_g": specimen_mass(spec, m["density"]), "dt_ms": dt,
+        "steps": int(sim.step), "time_end_ms": sim.time, "stop_reason": stop_reason,
+        "wall_time_s": time.perf_counter() - t0, "specimen_height_mm": height,
+        "specimen_radius_mm": radius, "n_gauge_layer_spheres": int(len(l25) + len(l75)),
+        "n_ring_spheres": int(len(ring)),
+        "youngs_modulus_MPa": Ym, "poisson_ratio": nu, "peak_stress_MPa": peak,
+        "strain_at_peak": float(ea[k]) if len(ea) else np.nan,
+        "broken_bonds_end_pct": 100.0 * sim.n_broken / max(sim.n_bonds, 1),
+        "youngs_ratio": Ym / m["youngs_modulus"],
+    })
+    row["ucs_MPa" if kind == "ucs" else "uts_MPa"] = peak
+    ss["axial_strain_loading"] = ea
+    ss["diametral_strain_loading"] = ed
+    write_parquet(ss, out / "stress_strain.parquet")
+    write_parquet(pd.DataFrame([row]), out / "summary.parquet")
+    write_json({k2: v for k2, v in row.items() if not k2.startswith("config.")},
+               out / "summary.json")
+    return row

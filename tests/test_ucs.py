@@ -1,0 +1,88 @@
+"""Platens and the virtual UCS / tension tests (SPEC 6)."""
+import numpy as np
+import pandas as pd
+import pytest
+
+from silcsim.analysis import peak_stress, poisson_ratio, youngs_modulus
+from silcsim.config import load_config
+from silcsim.engine import Material, Platens, Simulation
+from silcsim.experiments import run_job
+
+
+def simple_cubic(n=5, m=12, R=0.5):
+    g = np.array([(i, j, k) for i in range(n) for j in range(m) for k in range(n)], float)
+    x = g * 2 * R
+    x[:, 0] -= x[:, 0].mean()
+    x[:, 2] -= x[:, 2].mean()
+    x[:, 1] += R
+    d = np.linalg.norm(x[:, None] - x[None], axis=2)
+    bonds = np.argwhere(np.triu(np.abs(d - 2 * R) < 1e-9, 1))
+    return x, np.full(len(x), R), bonds
+
+
+@pytest.mark.parametrize("mode", ["compression", "tension"])
+def test_simple_cubic_lattice_modulus_is_pi_over_4_Yb(mode):
+    """Bonds along the load axis only carry it: E = kr L / (2R)^2 = (pi/4) Yb, nu = 0."""
+    x, r, bonds = simple_cubic()
+    Y = 1000.0
+    sim = Simulation(x, r, density=1e-3, bonds=bonds, materials=[Material(Y, 0.25)],
+                     gravity=0.0, record_every=10, threads=1,
+                     platens=Platens(stiffness=2 * Y, band=0.6, speed=0.01, mode=mode,
+                                     ramp_steps=2000))
+    sim.run(12000)
+    s = sim.series().iloc[-1]
+    force = 0.5 * (s.rod_force_N + s.top_force_N)
+    assert (force > 0) == (mode == "compression")
+    xs, y0 = sim.particles.x, x[:, 1]
+    lo = np.isclose(y0, y0.min() + 6 * 0.5)
+    hi = np.isclose(y0, y0.max() - 6 * 0.5)
+    gauge0 = y0[hi].mean() - y0[lo].mean()
+    strain = ((xs[hi, 1].mean() - xs[lo, 1].mean()) - gauge0) / gauge0
+    E = -force / (5 * 1.0) ** 2 / strain
+    assert E / Y == pytest.approx(np.pi / 4, rel=5e-3)
+    lateral = np.ptp(xs[:, 0]) / np.ptp(x[:, 0]) - 1.0
+    assert abs(lateral) < 1e-6 * abs(strain) + 1e-12
+
+
+def test_elastic_constants_from_a_synthetic_curve():
+    e = np.linspace(0, 0.004, 401)
+    Y, nu, peak_at = 20000.0, 0.2, 0.003
+    s = np.where(e <= peak_at, Y * e, Y * peak_at - 5 * Y * (e - peak_at))
+    ed = -nu * e
+    assert youngs_modulus(e, s) == pytest.approx(Y, rel=1e-9)
+    assert poisson_ratio(e, ed, s) == pytest.approx(nu, rel=1e-9)
+    assert peak_stress(s) == pytest.approx(Y * peak_at)
+
+
+@pytest.fixture(scope="module")
+def quick_ucs(tmp_path_factory):
+    cfg = load_config({
+        "experiment": "ucs",
+        "specimen": {"shape": "cylinder", "diameter": "10 mm", "length": "20 mm", "axis": "y",
+                     "r_max": "1.25 mm", "seed": 2},
+        "material": {"youngs_modulus": "20 GPa", "cohesion": "60 MPa"}, "gravity": 0,
+        "platens": {"speed": "2 m/s", "ramp_steps": 1000},
+        "run": {"duration": "0.3 ms"}})
+    out = tmp_path_factory.mktemp("ucs")
+    return run_job(cfg, out), pd.read_parquet(out / "stress_strain.parquet")
+
+
+def test_quick_ucs_is_linear_then_peaks_then_drops(quick_ucs):
+    row, ss = quick_ucs
+    assert row["stop_reason"] == "failed"
+    s = ss.stress_MPa.to_numpy()
+    k = int(np.argmax(s))
+    assert 0.2 * len(s) < k < len(s) - 1
+    assert s[-1] < 0.5 * s[k]
+    assert row["ucs_MPa"] == pytest.approx(s[k])
+    assert 0.3 < row["youngs_modulus_MPa"] / 20000.0 < 1.5
+    assert 0.0 < row["poisson_ratio"] < 0.5
+    assert row["broken_bonds_end_pct"] > 1.0
+
+
+def test_ucs_needs_a_vertical_cylinder(tmp_path):
+    from silcsim.errors import ConfigError
+    cfg = load_config({"experiment": "ucs", "specimen": {"shape": "cylinder", "axis": "z",
+                                                         "length": "20 mm"}})
+    with pytest.raises(ConfigError, match="specimen.axis"):
+        run_job(cfg, tmp_path)
