@@ -4,6 +4,6 @@ from .contacts import frictional_contact
 from .simulation import Ball, Material, Platens, Rod, Simulation, time_step
 from .state import CHANNELS
 
-__all__ = ["Ball", "Material", "Platens", "Rod", "Simulation", "time_step", "CHANNELS", "bond_constants",
-           "brittle_beam_bond", "bond_failure_criterion", "bond_strain_energy",
+__all__ = ["Ball", "Material", "Platens", "Rod", "Simulation", "time_step", "CHANNELS",
+           "bond_constants", "brittle_beam_bond", "bond_failure_criterion", "bond_strain_energy",
            "frictional_contact"]

@@ -126,8 +126,9 @@ class Simulation:
                  bond_material=None, materials=None, contact_material=None, dt=None,
                  dt_factor=0.2, gravity=9.81e-3, skin=None, rod: Rod | None = None,
                  ball: Ball | None = None, platens: Platens | None = None, velocities=None,
-                 angular_velocities=None, orientations=None, tags=None, contacts=True, record_every=1, threads=0,
-                 ke_limit=math.inf, check_dt=True, contact_after_break="immediate"):
+                 angular_velocities=None, orientations=None, tags=None, contacts=True,
+                 record_every=1, threads=0, ke_limit=math.inf, check_dt=True,
+                 contact_after_break="immediate"):
         x = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3).copy()
         r = np.ascontiguousarray(radii, dtype=np.float64).ravel().copy()
         n = len(r)
