@@ -447,15 +447,77 @@ def resolve(raw) -> dict:
                           f" got a {_kind(raw)}")
     _check_keys(raw, "")
     out: dict = {}
+    targets = _macro_targets(raw)
     for f in SCHEMA:
         present, value = _lookup(raw, f.key)
+        if present and value is None and f.key in targets:
+            present = False             # null beam value: it comes from material.macro
         v = _convert(f, value) if present else copy.deepcopy(_default(f))
         node = out
         for part in f.key.split(".")[:-1]:
             node = node.setdefault(part, {})
         node[f.name] = v
+    _apply_macro(out, raw)
     _cross_checks(out)
     return out
+
+
+# beam key set by each macroscopic target (material.macro.<target>)
+_MACRO = (("youngs_modulus", "youngs_modulus", "Eq. 6.1"), ("ucs", "cohesion", "Eq. 6.2"))
+
+
+def _macro_targets(raw: Mapping) -> set:
+    """The beam keys (material.youngs_modulus / material.cohesion) that a non-null
+    material.macro target of `raw` will set."""
+    keys = set()
+    for target, beam, _eq in _MACRO:
+        present, value = _lookup(raw, f"material.macro.{target}")
+        if present and value is not None:
+            keys.add(f"material.{beam}")
+    return keys
+
+
+def _apply_macro(out: dict, raw: Mapping) -> None:
+    """Invert material.macro (if given) into the beam parameters, in place; a beam value
+    given as well must agree with the inverted one (so a resolved config resolves to
+    itself)."""
+    m = out["material"]
+    macro = m["macro"]
+    if all(macro[t] is None for t, _b, _e in _MACRO):
+        return
+    from ..calibration.invert import invert_cohesion, invert_modulus
+    from ..calibration.model import THESIS, Calibration
+    from ..errors import SilcsimError
+
+    if m["calibration"] is None:
+        cal = THESIS
+    else:
+        try:
+            cal = Calibration.load(m["calibration"])
+        except SilcsimError as e:
+            raise ConfigError(f"material.calibration: {e}") from None
+    names = {"youngs_modulus": "material.macro.youngs_modulus", "ucs": "material.macro.ucs",
+             "nu_b": "material.poisson_ratio", "tan_angle": "material.tan_angle"}
+    for target, beam, eq in _MACRO:
+        y = macro[target]
+        if y is None:
+            continue
+        try:
+            if target == "youngs_modulus":
+                v = invert_modulus(y, m["poisson_ratio"], cal, names=names)
+            else:
+                v = invert_cohesion(y, m["tan_angle"], cal, names=names)
+        except SilcsimError as e:
+            msg = str(e)
+            raise ConfigError(msg if msg.startswith("material.") else
+                              f"material.macro.{target}: {msg}") from None
+        present, given = _lookup(raw, f"material.{beam}")
+        if present and given is not None and not math.isclose(m[beam], v, rel_tol=1e-9):
+            raise ConfigError(
+                f"material.{beam}: given ({m[beam]:g} MPa) together with "
+                f"material.macro.{target} ({y:g} MPa, which gives {v:g} MPa by {eq}); give "
+                f"one of them (material.{beam}: null drops a base file's value)")
+        m[beam] = v
 
 
 def _default(f: Field):

@@ -90,6 +90,17 @@ SECTIONS: dict[str, str] = {
                        "volume share reaches the grade.",
     "material": "Bond (beam) parameters of the specimen, also used for the frictional "
                 "contacts between unbonded spheres.",
+    "material.macro": "Macroscopic targets instead of beam parameters (thesis Eqs 6.1-6.2): "
+                      "a measured Young's modulus and UCS are turned into "
+                      "material.youngs_modulus (Yb = Y (1 + K2 nu_b) / K1) and "
+                      "material.cohesion (Cb = UCS (K6 + tanAngle) / K5) when the "
+                      "configuration is loaded, with material.poisson_ratio as nu_b, "
+                      "material.tan_angle as tanAngle and the K values of "
+                      "material.calibration. Both the targets and the beam values are kept "
+                      "in the resolved configuration (and so in the results). A target and "
+                      "its beam value may not both be given unless they agree; to drop a "
+                      "base file's beam value write `material.youngs_modulus: null` "
+                      "(or `material.cohesion: null`).",
     "rod": "The instrumented rod: the plane y = 0 the specimen rests on; its force is the "
            "measured signal.",
     "ball": "The impactor (steel ball), centred above the specimen on x = z = 0.",
@@ -161,6 +172,14 @@ SCHEMA: tuple[Field, ...] = (
     F("material.friction_dynamic", "dimensionless", None, "sliding friction coefficient "
       "(null: same as friction)", range=">= 0", nullable=True),
     F("material.density", "density", "1.6e-3 g/mm^3", "particle density", range="> 0"),
+    F("material.calibration", "path", None, "calibration file (YAML, from `silcsim "
+      "calibrate fit`) whose K values turn material.macro into beam parameters (null: the "
+      "thesis's Table 3.3 values); relative to the config file", nullable=True),
+    F("material.macro.youngs_modulus", "stress", None, "measured macroscopic Young's modulus "
+      "Y; sets material.youngs_modulus by Eq. 6.1 (null: not used)", range="> 0",
+      nullable=True),
+    F("material.macro.ucs", "stress", None, "measured unconfined compressive strength; sets "
+      "material.cohesion by Eq. 6.2 (null: not used)", range="> 0", nullable=True),
     F("gravity", "acceleration", "9.81 m/s^2", "magnitude of gravity; it acts along -y",
       range=">= 0"),
     # ---- rod
@@ -214,6 +233,10 @@ SCHEMA: tuple[Field, ...] = (
       "ESyS-Particle, for comparisons with it)", choices=("immediate", "rebuild")),
     F("run.max_steps", "int", None, "hard cap on integration steps after the free-flight "
       "skip (null: none)", range=">= 1", nullable=True),
+    F("run.decomposition_axis", "enum", "x", "MPI runs only (mpiexec / srun with more than "
+      "one rank): the axes along which space is cut into one box per rank; one letter "
+      "gives slabs, two or three a grid; the results do not depend on it (docs/mpi.md)",
+      choices=("x", "y", "z", "xy", "xz", "yz", "xyz")),
     # ---- analysis
     F("analysis.filter_cutoff", "frequency", "100 kHz", "cut-off of the zero-phase "
       "Butterworth low-pass applied to the rod force", range="> 0"),
@@ -347,8 +370,9 @@ def schema_markdown() -> str:
         "  used instead.",
         "- **base.** `base: other.yaml` at the top level loads that file first (relative to this",
         "  one) and lays this file's keys over it, section by section; bases may chain.",
-        "- **Paths** (`specimen.mesh`, `specimen.from_geo`, `base`) are relative to the file",
-        "  that names them; on the command line, relative to the working directory.",
+        "- **Paths** (`specimen.mesh`, `specimen.from_geo`, `material.calibration`, `base`) are",
+        "  relative to the file that names them; on the command line, relative to the working",
+        "  directory.",
         "- **Overrides.** `--set key.path=value` sets any key; the value is read as YAML",
         "  (`--set specimen.resolution=0.064`, `--set 'ball.drop_height=50 mm'`,",
         "  `--set specimen.cracks.count=90`, `--set 'analysis.stiffness_range=[0.2, 0.6]'`).",
