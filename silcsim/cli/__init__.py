@@ -19,6 +19,9 @@ _COMMANDS = [
     ("campaign_cmd", "submit"),
     ("campaign_cmd", "run_job"),
     ("campaign_cmd", "status"),
+    ("report_cmd", "aggregate"),
+    ("report_cmd", "report"),
+    ("calibrate_cmd", "calibrate"),
 ]
 
 
