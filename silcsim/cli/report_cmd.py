@@ -1,0 +1,96 @@
+"""`silcsim aggregate | report`: a campaign's tables and figures (thin click layer)."""
+from __future__ import annotations
+
+import click
+
+_FORMAT = click.option("--format", "fmt", type=click.Choice(["png", "pdf", "svg"],
+                                                            case_sensitive=False),
+                       default="png", show_default=True, help="figure file format")
+_EXPERIMENTS = click.option(
+    "--experiments", type=click.Path(exists=True), default=None,
+    help="CSV of measured fracture forces (or a folder of them) for the DEM-vs-experiment "
+         "figures: columns series, shape, diameter_mm, fracture_force_kN [, sd_kN, n_tests, "
+         "drop_height_mm, source]; default: the numbers the thesis states (data/experiments)")
+
+
+def _short_table(study, rows: int = 12) -> list[str]:
+    """A few lines of the statistics for the terminal."""
+    from ..report.report import summary_table
+
+    tab = summary_table(study, max_rows=rows)
+    if tab.empty:
+        return []
+    keep = [c for c in tab.columns if not c.startswith(("Broken", "Major", "FSA", "NFSA",
+                                                        "Grade", "KS", "log-normal"))]
+    tab = tab[keep]
+    widths = {c: max(len(str(c)), *(len(str(v)) for v in tab[c])) for c in tab.columns}
+    lines = ["  ".join(str(c).rjust(widths[c]) for c in tab.columns)]
+    for _, r in tab.iterrows():
+        lines.append("  ".join(str(v).rjust(widths[c]) for c, v in r.items()))
+    if len(study.stats) > rows:
+        lines.append(f"... {len(study.stats) - rows} more sweep points (see the stats table)")
+    return lines
+
+
+def _report_lines(rep) -> list[str]:
+    out = [f"report: {rep.html}", f"        {rep.markdown}"]
+    if rep.figures:
+        out.append(f"{len(rep.figures)} figures ({rep.out_dir}): "
+                   + ", ".join(f.name for f in rep.figures))
+    for s in rep.skipped:
+        out.append(f"not drawn: {s}")
+    return out
+
+
+@click.command("aggregate")
+@click.argument("results", type=click.Path(file_okay=False))
+@click.option("--out", "out", type=click.Path(), default=None,
+              help="write the results table here (.parquet or .csv; the statistics go "
+                   "beside it as <name>_stats) or into this folder; default: the results "
+                   "folder's results.parquet and stats.parquet")
+@click.option("--figures", is_flag=True, help="also write the report (figures, report.html, "
+                                              "report.md) into <results>/report")
+@_FORMAT
+@_EXPERIMENTS
+def aggregate(results, out, figures, fmt, experiments):
+    """Gather a campaign's job summaries into one results table and its statistics per
+    sweep point (n, mean, SD, SE, median; log-normal fit of the specific energy)."""
+    from ..report.aggregate import load_study, output_paths, write_table
+
+    study = load_study(results)
+    rpath, spath = output_paths(study.results_dir, out)
+    write_table(study.results, rpath)
+    write_table(study.stats, spath)
+    click.echo(study.status_line())
+    for n in study.notes:
+        click.echo(f"note: {n}")
+    click.echo(f"results: {rpath} ({len(study.results)} jobs x {study.results.shape[1]} "
+               f"columns)")
+    click.echo(f"stats:   {spath} ({len(study.stats)} sweep point"
+               f"{'s' if len(study.stats) != 1 else ''}, grouped by "
+               f"{', '.join(study.group_columns) or 'nothing'})")
+    for line in _short_table(study):
+        click.echo("  " + line)
+    if figures:
+        from ..report.report import report as make_report
+
+        rep = make_report(study.results_dir, fmt=fmt, experiments=experiments, study=study)
+        for line in _report_lines(rep):
+            click.echo(line)
+
+
+@click.command("report")
+@click.argument("results", type=click.Path(file_okay=False))
+@click.option("--out", "out", type=click.Path(file_okay=False), default=None,
+              help="report folder (default: <results>/report)")
+@_FORMAT
+@_EXPERIMENTS
+def report(results, out, fmt, experiments):
+    """Write the figures that fit the campaign's swept parameters (each with the CSV of
+    what it plots), report.html (self-contained) and report.md."""
+    from ..report.report import report as make_report
+
+    rep = make_report(results, out_dir=out, fmt=fmt, experiments=experiments)
+    click.echo(rep.status)
+    for line in _report_lines(rep):
+        click.echo(line)
