@@ -15,8 +15,18 @@ from __future__ import annotations
 
 import importlib
 
-from .expand import (CAMPAIGN_KEYS, SLURM_KEYS, Campaign, Job, expand, load_campaign,  # noqa: F401
-                     manifest_frame, read_manifest, swept_column, write_manifest)
+from .expand import (  # noqa: F401
+    CAMPAIGN_KEYS,
+    SLURM_KEYS,
+    Campaign,
+    Job,
+    expand,
+    load_campaign,
+    manifest_frame,
+    read_manifest,
+    swept_column,
+    write_manifest,
+)
 
 # `expand` is both the submodule and its main function: the package exports the function
 

@@ -167,7 +167,7 @@ def _kind(v) -> str:
 
 def _unknown_key(where: str, name: str, valid) -> str:
     close = difflib.get_close_matches(str(name), list(valid), n=1, cutoff=0.6)
-    hint = f"did you mean {close[0]}?" if close else f"valid keys: {', '.join(valid)}"
+    hint = f"did you mean {where}{close[0]}?" if close else f"valid keys: {', '.join(valid)}"
     return f"{where}{name}: unknown {('campaign' if not where else 'slurm')} key; {hint}"
 
 
@@ -213,7 +213,8 @@ def load_campaign(source, *, output=None, overrides=()) -> Campaign:
             raise ConfigError(pre + _unknown_key("", key, CAMPAIGN_KEYS))
 
     cname = data.get("name", default_name)
-    if not isinstance(cname, (str, int, float)) or isinstance(cname, bool) or not str(cname).strip():
+    if isinstance(cname, bool) or not isinstance(cname, (str, int, float)) \
+            or not str(cname).strip():
         raise ConfigError(f"{pre}name: expected a short label, got {cname!r}")
     cname = str(cname).strip()
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._+-]*", cname):

@@ -1,7 +1,8 @@
 """`silcsim run`: a campaign on this machine, one job per pool process.
 
-Jobs run in a pool of spawned worker processes (each imports the engine once and runs
-one job at a time, with cores // workers threads). Finished jobs are skipped, a failed
+Jobs run in a pool of worker processes (forked from a forkserver that imported the
+engine once; spawned where there is none), each running one job at a time with
+cores // workers threads. Finished jobs are skipped, a failed
 job leaves error.json and the campaign goes on, and since every job output is written
 atomically (summary.parquet last), killing the runner at any moment - even SIGKILL -
 leaves only whole results: the next `silcsim run` redoes the unfinished jobs.
@@ -44,7 +45,9 @@ class RunReport:
     running_elsewhere: int = 0
     not_run: int = 0                                 # interrupted (Ctrl-C)
     elapsed: float = 0.0
-    job_seconds: float = 0.0                         # sum of the jobs' own run times
+    job_seconds: float = 0.0                         # sum of the jobs' times in the workers
+    run_seconds: float = 0.0                         # ... of which inside run_job
+    worker_imports: dict = field(default_factory=dict)  # importing pid -> engine import s
     interrupted: bool = False
 
     @property
@@ -78,19 +81,19 @@ class _Progress:
         self.t0 = time.perf_counter()
         self.durations: list[float] = []
         self.width = 0
+        self.eta_left, self.t_last = 0.0, self.t0
 
     def line(self, running: int) -> str:
-        el = time.perf_counter() - self.t0
+        now = time.perf_counter()
         left = self.todo - self.done - self.failed
         if self.durations:
-            mean = sum(self.durations) / len(self.durations)
-            eta = "ETA " + _fmt_time(mean * max(left - running, 0) / self.workers
-                                     + mean * 0.5 * min(running, left))
+            # remaining work at the last completion, counted down since then
+            eta = "ETA " + _fmt_time(max(self.eta_left - (now - self.t_last), 0.0))
         else:
             eta = "ETA --:--"
-        return (f"[{self.done + self.failed}/{self.todo}] done {self.done} failed "
-                f"{self.failed} running {running} pending {max(left - running, 0)} | "
-                f"{_fmt_time(el)} elapsed, {eta}")
+        return (f"done {self.done}/{self.todo}, failed {self.failed}, running {running}, "
+                f"pending {max(left - running, 0)} | {_fmt_time(now - self.t0)} elapsed, "
+                f"{eta}")
 
     def update(self, running: int):
         if not self.tty:
@@ -107,6 +110,11 @@ class _Progress:
         else:
             self.done += 1
             self.durations.append(res["seconds"])
+        if self.durations:
+            mean = sum(self.durations) / len(self.durations)
+            left = self.todo - self.done - self.failed
+            self.eta_left = mean * left / min(self.workers, max(left, 1))
+            self.t_last = time.perf_counter()
         if not self.tty:
             n = self.done + self.failed
             if res["status"] == "failed":
@@ -179,18 +187,16 @@ def _kill_pool(ex: ProcessPoolExecutor) -> None:
 
 def run_campaign(camp: Campaign, jobs: list[Job], *, workers: int | None = None,
                  threads: int | None = None, resume: bool = True, retry_failed: bool = False,
-                 progress: bool | None = None, stream=None, echo=None) -> RunReport:
+                 progress: bool | None = None, stream=None) -> RunReport:
     """Run the campaign's unfinished jobs in a process pool; see the module docstring.
     workers: parallel jobs (default: the core count); threads: per job (default
     cores // workers); resume=False runs finished jobs again; retry_failed runs jobs
     that failed before (otherwise they are reported and skipped)."""
     stream = sys.stderr if stream is None else stream
-    echo = echo or (lambda s: print(s, flush=True))
     rep = RunReport(total=len(jobs))
     t0 = time.perf_counter()
     camp.output.mkdir(parents=True, exist_ok=True)
     with _Lock(camp.output):
-        write_manifest(camp, jobs)
         todo: list[Job] = []
         for j in jobs:
             st = job_state(j.out_dir)
@@ -204,6 +210,11 @@ def run_campaign(camp: Campaign, jobs: list[Job], *, workers: int | None = None,
                 rep.failed.append((j.job_id, j.index, err.get("error", "?"), err.get("log")))
             else:
                 todo.append(j)
+        if todo and _context().get_start_method() == "forkserver":
+            from multiprocessing import forkserver
+
+            forkserver.ensure_running()    # it imports the engine while we write the manifest
+        write_manifest(camp, jobs)      # before any result, so status always finds it
         if todo:
             _run_pool(todo, rep, workers, threads, not resume, progress, stream)
     rep.elapsed = time.perf_counter() - t0
@@ -217,7 +228,8 @@ def _run_pool(todo, rep, workers, threads, force, progress, stream):
     bar = _Progress(rep.total, len(todo), workers, progress, stream)
     queue = list(todo)
     breaks: dict[str, int] = {}
-    ctx = mp.get_context("spawn")
+    broken_checked = False
+    ctx = _context()
     old_term = signal.getsignal(signal.SIGTERM)
     in_main = _is_main_thread()
 
@@ -237,6 +249,7 @@ def _run_pool(todo, rep, workers, threads, force, progress, stream):
                     futs[ex.submit(execute_job, _job_dict(j), force=force)] = j
                 queue = []
                 pending = set(futs)
+                finished_here = 0
                 while pending:
                     bar.update(min(workers, len(pending)))
                     finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
@@ -247,6 +260,9 @@ def _run_pool(todo, rep, workers, threads, force, progress, stream):
                         except BrokenProcessPool:
                             # a worker died (killed, out of memory): run its jobs again in
                             # a new pool; a job that breaks two pools is recorded as failed
+                            if not finished_here and not broken_checked:
+                                _probe_workers(ctx)
+                                broken_checked = True
                             breaks[j.job_id] = breaks.get(j.job_id, 0) + 1
                             if breaks[j.job_id] < 2:
                                 queue.append(j)
@@ -255,15 +271,21 @@ def _run_pool(todo, rep, workers, threads, force, progress, stream):
                         except Exception as e:  # noqa: BLE001 - bookkeeping error in worker
                             res = _record_crash(j, e)
                         rep.job_seconds += res.get("seconds", 0.0)
+                        rep.run_seconds += res.get("run_seconds", 0.0)
+                        if res.get("import_key"):
+                            rep.worker_imports[res["import_key"]] = res.get("import_seconds", 0)
                         if res["status"] == "failed":
                             rep.failed.append((j.job_id, j.index, res["error"], res["log"]))
                         else:
                             rep.done_now += 1
+                        finished_here += 1
                         bar.finished(res, j, min(workers, len(pending)))
             except KeyboardInterrupt:
-                _kill_pool(ex)
+                left = {j.job_id for f, j in futs.items() if not f.done()}
+                left |= {j.job_id for j in queue if j not in futs.values()}
+                rep.not_run = len(left)
                 rep.interrupted = True
-                rep.not_run = sum(1 for f, j in futs.items() if not f.done()) + len(queue)
+                _kill_pool(ex)
                 return
             finally:
                 if not rep.interrupted:
@@ -273,6 +295,28 @@ def _run_pool(todo, rep, workers, threads, force, progress, stream):
         bar.close()
         if in_main:
             signal.signal(signal.SIGTERM, old_term)
+
+
+def _context():
+    """forkserver where available: one server process imports the engine once and forks
+    the workers from it (clean processes, no per-worker import); spawn elsewhere."""
+    if sys.platform.startswith("linux") and "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(["silcsim.campaign._preload"])
+        return ctx
+    return mp.get_context("spawn")
+
+
+def _probe_workers(ctx) -> None:
+    """A pool broke before finishing anything: can a worker process start at all?"""
+    try:
+        with ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=init_worker,
+                                 initargs=(1, None, False)) as ex:
+            ex.submit(os.getpid).result(timeout=120)
+    except Exception as e:  # noqa: BLE001
+        raise SilcsimError(f"run: cannot start worker processes ({e.__class__.__name__}; "
+                           f"run silcsim from a file or the command line, not from stdin)"
+                           ) from None
 
 
 def _record_crash(j: Job, exc: BaseException | None = None) -> dict:

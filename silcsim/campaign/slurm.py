@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from ..errors import ConfigError, SilcsimError
-from .expand import Campaign, Job, SLURM_KEYS, check_slurm_value, write_manifest
+from .expand import SLURM_KEYS, Campaign, Job, check_slurm_value, write_manifest
 from .store import atomic_write_text, job_state, slurm_active_jobs
 
 __all__ = ["render_script", "submit_campaign", "template_text", "Submission",
@@ -46,7 +46,8 @@ set -eo pipefail
 {{setup}}
 export NUMBA_NUM_THREADS="${SLURM_CPUS_PER_TASK:-1}"
 export OMP_NUM_THREADS="${SLURM_CPUS_PER_TASK:-1}"
-{{launcher}}{{silcsim}} run-job {{manifest}} --index "$SLURM_ARRAY_TASK_ID" --index-file {{index_file}}
+{{launcher}}{{silcsim}} run-job {{manifest}} \\
+    --index "$SLURM_ARRAY_TASK_ID" --index-file {{index_file}}
 """
 
 _PLACEHOLDER = re.compile(r"\{\{\s*([a-z_]+)\s*\}\}")
@@ -77,9 +78,13 @@ def render(template: str, values: dict) -> str:
                               f"{', '.join(sorted(values))}")
         return str(values[k])
 
-    text = _PLACEHOLDER.sub(sub, template)
-    # drop the blank lines empty optional blocks leave behind
-    return re.sub(r"\n{3,}", "\n\n", text)
+    lines = []
+    for line in template.split("\n"):
+        m = _PLACEHOLDER.fullmatch(line.strip())
+        if m and m.group(1) in values and str(values[m.group(1)]) == "":
+            continue            # an empty optional block (no extra #SBATCH lines, no setup)
+        lines.append(_PLACEHOLDER.sub(sub, line))
+    return "\n".join(lines)
 
 
 def _no_space(path: Path, what: str) -> str:

@@ -44,11 +44,15 @@ def atomic_write_text(path, text: str) -> None:
 
 
 def process_start_time(pid: int) -> int | None:
-    """Start time of a process (clock ticks since boot, /proc/<pid>/stat), None if gone."""
+    """Start time of a live process (clock ticks since boot, /proc/<pid>/stat); None if
+    it is gone or a zombie (killed, not yet reaped)."""
     try:
         with open(f"/proc/{pid}/stat", "rb") as f:
             stat = f.read().decode(errors="replace")
-        return int(stat.rsplit(")", 1)[1].split()[19])
+        fields = stat.rsplit(")", 1)[1].split()
+        if fields[0] in ("Z", "X"):
+            return None
+        return int(fields[19])
     except (OSError, IndexError, ValueError):
         return None
 
@@ -130,8 +134,8 @@ def job_states(results_dir, manifest=None, slurm_active: set | None = None):
                      "attempts": (err or {}).get("attempts"), "out_dir": r.out_dir})
     known = set(df["job_id"])
     jdir = results / JOBS_DIR
-    extra = sorted(p.name for p in jdir.iterdir() if p.is_dir() and p.name not in known) \
-        if jdir.is_dir() else []
+    extra = sorted(p.name for p in jdir.iterdir() if p.is_dir() and p.name not in known
+                   and not p.name.startswith(".")) if jdir.is_dir() else []
     return pd.DataFrame(rows, columns=["job_id", "index", "label", "state", "error", "log",
                                        "attempts", "out_dir"]), extra
 

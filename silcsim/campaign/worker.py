@@ -1,7 +1,7 @@
 """Running one campaign job in the current process (a pool worker or a SLURM task).
 
-Only the standard library is imported at module level: a spawned pool worker sets its
-thread count (NUMBA_NUM_THREADS) in `init_worker` before numba is first imported.
+Only the standard library is imported at module level; a spawned pool worker sets its
+thread count (NUMBA_NUM_THREADS) in `init_worker`, before any parallel region has run.
 """
 from __future__ import annotations
 
@@ -16,31 +16,62 @@ from pathlib import Path
 
 from .store import ERROR, LOG, RUNNING, SUMMARY, atomic_write_text, running_info
 
-__all__ = ["execute_job", "init_worker", "one_line"]
+__all__ = ["execute_job", "init_worker", "one_line", "mpi_rank", "preload_engine", "PRELOAD"]
 
 _PARENT = None
+_IMPORT_SECONDS = 0.0      # time spent importing the engine (preload_engine) ...
+_IMPORT_KEY = None         # ... by this process (spawn) or the forkserver it came from
 
 
-def init_worker(threads: int | None, parent_pid: int | None = None, preload: bool = True):
-    """Pool-worker initializer: thread count, no SIGINT (the parent handles Ctrl-C and
-    stops the workers), die with the parent, import the engine once."""
+#: what the first run_job would import (numpy, pandas, numba, the engine): pool workers
+#: import it up front, or inherit it from the forkserver that preloaded it
+PRELOAD = ("silcsim.experiments", "silcsim.experiments.silc")
+
+
+def preload_engine(t0: float | None = None) -> None:
+    """Import what the first run_job would (numpy, pandas, numba, the engine), timed."""
+    global _IMPORT_SECONDS, _IMPORT_KEY
+    import importlib
+
+    t0 = time.perf_counter() if t0 is None else t0
+    for mod in PRELOAD:
+        try:
+            importlib.import_module(mod)
+        except ImportError:
+            break
+    _IMPORT_SECONDS = time.perf_counter() - t0
+    _IMPORT_KEY = os.getpid()
+
+
+def _alive(pid: int) -> bool:
+    from .store import process_start_time
+
+    return process_start_time(pid) is not None
+
+
+def init_worker(threads: int | None, runner_pid: int | None = None, preload: bool = True):
+    """Pool-worker initializer: thread count, no SIGINT (the runner handles Ctrl-C and
+    stops the workers), die with the runner, import the engine once."""
     global _PARENT
     if threads:
         os.environ["NUMBA_NUM_THREADS"] = str(int(threads))
-        os.environ.setdefault("OMP_NUM_THREADS", str(int(threads)))
+        os.environ["OMP_NUM_THREADS"] = str(int(threads))
+        numba = sys.modules.get("numba")
+        if numba is not None:   # already imported: re-read the thread count (no parallel
+            numba.config.reload_config()   # region has run in this process yet)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _PARENT = parent_pid
-    if parent_pid and sys.platform.startswith("linux"):
-        try:  # PR_SET_PDEATHSIG: a SIGKILLed parent takes its workers with it
-            import ctypes
+    _PARENT = runner_pid
+    if runner_pid and sys.platform.startswith("linux"):
+        try:  # PR_SET_PDEATHSIG: when our parent (the runner, or its forkserver) dies -
+            import ctypes  # even by SIGKILL - the kernel kills this worker too
 
             ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
-            if os.getppid() != parent_pid:
-                os._exit(1)
         except OSError:
             pass
-    if preload:
-        import silcsim.experiments  # noqa: F401  (numpy, numba, the engine)
+        if not _alive(runner_pid):
+            os._exit(1)
+    if preload and _IMPORT_KEY is None:     # (a forkserver child has it already)
+        preload_engine()
 
 
 def one_line(exc: BaseException) -> str:
@@ -89,11 +120,17 @@ class _Redirect:
 
 
 def _clear(out: Path, job_id: str) -> None:
-    """Remove what an interrupted or failed earlier attempt left (only a job folder)."""
+    """Remove what an interrupted or failed earlier attempt left (only a job folder). The
+    folder is renamed away first, so a process writing into it meanwhile (another MPI
+    rank) cannot make the removal fail."""
     if out.name != job_id:
         raise RuntimeError(f"refusing to clear {out}: not a job folder for {job_id}")
+    old = out.with_name(f".{job_id}.old")
+    if old.exists():                         # left by a run killed while clearing
+        shutil.rmtree(old, ignore_errors=True)
     if out.exists():
-        shutil.rmtree(out)
+        os.replace(out, old)
+        shutil.rmtree(old, ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
 
 
@@ -107,20 +144,50 @@ def _can_resume(out: Path, job_id: str) -> bool:
         return False
 
 
+def mpi_rank() -> int:
+    """This process's MPI rank when launched by srun / mpiexec (0 otherwise)."""
+    for var in ("PMI_RANK", "PMIX_RANK", "OMPI_COMM_WORLD_RANK", "SLURM_PROCID"):
+        v = os.environ.get(var)
+        if v is not None and v.strip().isdigit():
+            return int(v)
+    return 0
+
+
+def _run_as_other_rank(job: dict, rank: int, res: dict) -> dict:
+    """Ranks > 0 of an MPI job take part in the run but leave the job folder, its
+    markers, its log and its results to rank 0 (their output goes to the launcher's)."""
+    t0 = time.perf_counter()
+    try:
+        from ..experiments import run_job
+
+        run_job(json.loads(job["config_json"]), Path(job["out_dir"]), progress=False)
+    except Exception as e:  # noqa: BLE001
+        traceback.print_exc()
+        res.update(status="failed", error=one_line(e))
+    res["seconds"] = res["run_seconds"] = time.perf_counter() - t0
+    res["log"] = None
+    return res
+
+
 def execute_job(job: dict, *, force: bool = False) -> dict:
     """Run one manifest job (dict with job_id, index, out_dir, config_json) unless its
     summary exists (force: run it again). Never raises for a failing job: the error is
     written to out_dir/error.json and returned. Returns {job_id, index, status: done |
-    failed | skipped, seconds, error, log, fracture_force_N}."""
+    failed | skipped, seconds (in here), run_seconds (in run_job), error, log,
+    fracture_force_N}."""
     out = Path(job["out_dir"])
     jid = job["job_id"]
     res = {"job_id": jid, "index": job.get("index"), "status": "done", "seconds": 0.0,
-           "error": None, "log": str(out / LOG), "pid": os.getpid()}
-    if _PARENT and os.getppid() != _PARENT:   # orphaned worker: do not start new work
+           "run_seconds": 0.0, "error": None, "log": str(out / LOG), "pid": os.getpid(),
+           "import_seconds": _IMPORT_SECONDS, "import_key": _IMPORT_KEY}
+    if _PARENT and not _alive(_PARENT):   # orphaned worker: do not start new work
         os._exit(1)
     if not force and (out / SUMMARY).exists():
         res["status"] = "skipped"
         return res
+    rank = mpi_rank()
+    if rank > 0:
+        return _run_as_other_rank(job, rank, res)
     prev = None
     try:
         prev = json.loads((out / ERROR).read_text())
@@ -144,7 +211,11 @@ def execute_job(job: dict, *, force: bool = False) -> dict:
                 if config_hash(cfg) != jid:
                     raise RuntimeError(f"the manifest's configuration does not hash to its "
                                        f"job id {jid} (edited by hand?)")
-                row = run_job(cfg, out, progress=False, resume=resume)
+                t_run = time.perf_counter()
+                try:
+                    row = run_job(cfg, out, progress=False, resume=resume)
+                finally:
+                    res["run_seconds"] = time.perf_counter() - t_run
                 res["fracture_force_N"] = row.get("fracture_force_N")
             except Exception as e:  # noqa: BLE001 - a failed job is recorded, not raised
                 traceback.print_exc()

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-
 from pathlib import Path
 
 import click
@@ -34,7 +33,7 @@ def expand(campaign, out, results, overrides):
 
     camp, jobs = _load(campaign, results, overrides)
     head = (f"campaign {camp.name}: {len(jobs)} jobs ({camp.n_points} points x "
-            f"{camp.repeats} repeats) -> {camp.output}")
+            f"{camp.repeats} repeat{'s' if camp.repeats != 1 else ''}) -> {camp.output}")
     if out:
         path = write_manifest(camp, jobs, out)
         click.echo(f"{head}\nmanifest: {path}")
@@ -65,8 +64,12 @@ def run(campaign, workers, threads, resume, retry_failed, quiet, results, overri
 
     camp, jobs = _load(campaign, results, overrides)
     click.echo(f"campaign {camp.name}: {len(jobs)} jobs -> {camp.output}")
-    rep = run_campaign(camp, jobs, workers=workers, threads=threads, resume=resume,
-                       retry_failed=retry_failed, progress=False if quiet else None)
+    try:
+        rep = run_campaign(camp, jobs, workers=workers, threads=threads, resume=resume,
+                           retry_failed=retry_failed, progress=False if quiet else None)
+    except KeyboardInterrupt:
+        click.echo("interrupted before any job ran")
+        click.get_current_context().exit(130)
     parts = [f"{rep.done_before + rep.done_now} done"
              + (f" ({rep.done_now} now, {rep.done_before} before)" if rep.done_before else ""),
              f"{len(rep.failed)} failed"]

@@ -50,8 +50,22 @@ def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, a
         if not Path(config).exists():
             raise SilcsimError(f"simulate: config file {config} not found")
         cfg = load_config(config, overrides)
-    row = run_job(cfg, out, progress=False if quiet else None, resume=bool(resume),
-                  checkpoint_every=checkpoint_every)
+    from ..engine.mpi import world
+    comm = world()   # None unless started by mpiexec / srun with several ranks
+    if comm is not None and cfg.get("experiment", "silc") != "silc":
+        raise SilcsimError(f"simulate: the MPI decomposition runs the silc experiment only; "
+                           f"run '{cfg.get('experiment')}' without mpiexec")
+    try:
+        row = run_job(cfg, out, progress=False if quiet else None, resume=bool(resume),
+                      checkpoint_every=checkpoint_every)
+    except Exception as e:
+        if comm is None or isinstance(e, SilcsimError):
+            raise   # a SilcsimError is raised on every rank alike
+        import traceback
+        traceback.print_exc()
+        comm.Abort(1)   # one rank failed: do not leave the others waiting
+    if comm is not None and comm.Get_rank() != 0:
+        return   # rank 0 reports
     if as_json:
         click.echo(json.dumps({k: v for k, v in row.items() if not k.startswith("config.")},
                               default=float))

@@ -195,6 +195,36 @@ def bond_strain_energy(fn, fs, mt, mb, kr, ks, kb, kt):
     return 0.5 * (fn * fn / kr + fs * fs / ks + mt * mt / kt + mb * mb / kb)
 
 
+@njit(cache=True, inline="always")
+def bond_step(b, x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend):
+    """Forces, moments, criterion and energies of bond b (zeros if it is broken)."""
+    if not alive[b]:
+        for k in range(3):
+            bF[b, k] = 0.0
+        for k in range(6):
+            bM[b, k] = 0.0
+        crit[b] = 0.0
+        benergy[b] = 0.0
+        bbend[b] = 0.0
+        return
+    i = bi[b]
+    j = bj[b]
+    c = bconst[b]
+    F, M1, M2, fn, fs, mt, mb = brittle_beam_bond(
+        (x[i, 0], x[i, 1], x[i, 2]), (x[j, 0], x[j, 1], x[j, 2]),
+        (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), (q[j, 0], q[j, 1], q[j, 2], q[j, 3]),
+        (bD[b, 0], bD[b, 1], bD[b, 2]), c[KR], c[KS], c[KB], c[KT], c[L0],
+        c[LEVER1], c[LEVER2])
+    for k in range(3):
+        bF[b, k] = F[k]
+        bM[b, k] = M1[k]
+        bM[b, 3 + k] = M2[k]
+    crit[b] = bond_failure_criterion(fn, fs, mt, mb, c[FN_MAX], c[FS_MAX], c[MB_MAX],
+                                     c[MT_MAX])
+    benergy[b] = bond_strain_energy(fn, fs, mt, mb, c[KR], c[KS], c[KB], c[KT])
+    bbend[b] = 0.5 * mb * mb / c[KB]
+
+
 @njit(cache=True, parallel=True)
 def bond_forces(x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend):
     """All bonds in parallel; results per bond (gathered per particle later, race-free).
@@ -204,28 +234,11 @@ def bond_forces(x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend):
     work (kb theta^2/4 = mb^2/kb) that the stored-energy formula leaves out.
     """
     for b in prange(len(bi)):
-        if not alive[b]:
-            for k in range(3):
-                bF[b, k] = 0.0
-            for k in range(6):
-                bM[b, k] = 0.0
-            crit[b] = 0.0
-            benergy[b] = 0.0
-            bbend[b] = 0.0
-            continue
-        i = bi[b]
-        j = bj[b]
-        c = bconst[b]
-        F, M1, M2, fn, fs, mt, mb = brittle_beam_bond(
-            (x[i, 0], x[i, 1], x[i, 2]), (x[j, 0], x[j, 1], x[j, 2]),
-            (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), (q[j, 0], q[j, 1], q[j, 2], q[j, 3]),
-            (bD[b, 0], bD[b, 1], bD[b, 2]), c[KR], c[KS], c[KB], c[KT], c[L0],
-            c[LEVER1], c[LEVER2])
-        for k in range(3):
-            bF[b, k] = F[k]
-            bM[b, k] = M1[k]
-            bM[b, 3 + k] = M2[k]
-        crit[b] = bond_failure_criterion(fn, fs, mt, mb, c[FN_MAX], c[FS_MAX], c[MB_MAX],
-                                         c[MT_MAX])
-        benergy[b] = bond_strain_energy(fn, fs, mt, mb, c[KR], c[KS], c[KB], c[KT])
-        bbend[b] = 0.5 * mb * mb / c[KB]
+        bond_step(b, x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend)
+
+
+@njit(cache=True, parallel=True)
+def bond_forces_ids(x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend, ids):
+    """bond_forces over the bonds `ids` only (a domain's share: silcsim.engine.mpi)."""
+    for s in prange(len(ids)):
+        bond_step(ids[s], x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend)

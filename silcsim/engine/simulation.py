@@ -282,6 +282,13 @@ class Simulation:
                 f"of the stiffest spring; lower run.dt_factor (or run.dt)")
 
     # --- running ----------------------------------------------------------------------
+    #: rank 0 of an MPI run (silcsim.engine.mpi.ParallelSimulation) writes the outputs
+    is_root = True
+
+    def gather(self) -> None:
+        """Make the full state current in this process: nothing to do in a serial run (an
+        MPI run's ParallelSimulation collects its ranks' particles here)."""
+
     def _set_threads(self):
         """threads > 0: that many; 0 (auto): all cores, but one for small systems, where
         starting parallel regions costs more than they save."""

@@ -96,6 +96,129 @@ def pick_rod_bonded(x, tagged, band, bonded):
         bonded[i] = 1 if (tagged[i] and x[i, 1] < band) else 0
 
 
+@njit(cache=True, inline="always")
+def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
+                  use_contacts, rod_contact, d_bottom, d_top, scratch):
+    """Gather the forces on particle i (bond-index, then contact-pair order), add rod,
+    ball and gravity, integrate (SPEC 3.1), fill its scratch row."""
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    mx = 0.0
+    my = 0.0
+    mz = 0.0
+    for s in range(B.ptr[i], B.ptr[i + 1]):
+        b = B.idx[s]
+        if B.side[s] == 0:
+            fx += B.F[b, 0]
+            fy += B.F[b, 1]
+            fz += B.F[b, 2]
+            mx += B.M[b, 0]
+            my += B.M[b, 1]
+            mz += B.M[b, 2]
+        else:
+            fx -= B.F[b, 0]
+            fy -= B.F[b, 1]
+            fz -= B.F[b, 2]
+            mx += B.M[b, 3]
+            my += B.M[b, 4]
+            mz += B.M[b, 5]
+    if use_contacts:
+        for s in range(C.ptr[i], C.ptr[i + 1]):
+            p = C.idx[s]
+            if C.side[s] == 0:
+                fx += C.F[p, 0]
+                fy += C.F[p, 1]
+                fz += C.F[p, 2]
+                mx += C.M[p, 0]
+                my += C.M[p, 1]
+                mz += C.M[p, 2]
+            else:
+                fx -= C.F[p, 0]
+                fy -= C.F[p, 1]
+                fz -= C.F[p, 2]
+                mx += C.M[p, 3]
+                my += C.M[p, 4]
+                mz += C.M[p, 5]
+    fr, er = rod_force(x[i, 1], P.x0[i, 1], P.r[i], W.rod_k[i], W.rod_bonded[i] != 0,
+                       rod_contact, d_bottom)
+    fy += fr
+    ft = 0.0
+    if W.top_bonded[i]:
+        ft, et = platen_glue_force(x[i, 1], P.x0[i, 1], W.rod_k[i], d_top)
+        fy += ft
+        er += et
+    bfx = 0.0
+    bfy = 0.0
+    bfz = 0.0
+    be = 0.0
+    if mode != BALL_NONE:
+        bf, be = ball_contact_force((x[i, 0], x[i, 1], x[i, 2]), P.r[i], c, ball_r,
+                                    W.ball_k[i])
+        bfx, bfy, bfz = bf
+        fx += bfx
+        fy += bfy
+        fz += bfz
+    m = P.m[i]
+    fx += m * gx
+    fy += m * gy
+    fz += m * gz
+    Fp[i, 0] = fx
+    Fp[i, 1] = fy
+    Fp[i, 2] = fz
+    Mp[i, 0] = mx
+    Mp[i, 1] = my
+    Mp[i, 2] = mz
+    pe = -m * (gx * x[i, 0] + gy * x[i, 1] + gz * x[i, 2])
+    # semi-implicit Euler
+    a = dt / m
+    # kinetic energies at the step (mid-point of the velocities before and after the
+    # update), consistent with the potentials at x_n
+    va0 = v[i, 0] + 0.5 * fx * a
+    va1 = v[i, 1] + 0.5 * fy * a
+    va2 = v[i, 2] + 0.5 * fz * a
+    v[i, 0] += fx * a
+    v[i, 1] += fy * a
+    v[i, 2] += fz * a
+    x[i, 0] += v[i, 0] * dt
+    x[i, 1] += v[i, 1] * dt
+    x[i, 2] += v[i, 2] * dt
+    ai = dt / P.inertia[i]
+    wa0 = w[i, 0] + 0.5 * mx * ai
+    wa1 = w[i, 1] + 0.5 * my * ai
+    wa2 = w[i, 2] + 0.5 * mz * ai
+    w[i, 0] += mx * ai
+    w[i, 1] += my * ai
+    w[i, 2] += mz * ai
+    # q += dt/2 (0, w) (x) q, then normalise
+    q0, q1, q2, q3 = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+    w0, w1, w2 = w[i, 0], w[i, 1], w[i, 2]
+    h = 0.5 * dt
+    n0 = q0 + h * (-w0 * q1 - w1 * q2 - w2 * q3)
+    n1 = q1 + h * (w0 * q0 + w1 * q3 - w2 * q2)
+    n2 = q2 + h * (-w0 * q3 + w1 * q0 + w2 * q1)
+    n3 = q3 + h * (w0 * q2 - w1 * q1 + w2 * q0)
+    inv = 1.0 / math.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
+    q[i, 0] = n0 * inv
+    q[i, 1] = n1 * inv
+    q[i, 2] = n2 * inv
+    q[i, 3] = n3 * inv
+    d0 = x[i, 0] - C.x_build[i, 0]
+    d1 = x[i, 1] - C.x_build[i, 1]
+    d2 = x[i, 2] - C.x_build[i, 2]
+    scratch[i, S_ROD_F] = fr
+    scratch[i, S_ROD_E] = er
+    scratch[i, S_BFX] = -bfx
+    scratch[i, S_BFY] = -bfy
+    scratch[i, S_BFZ] = -bfz
+    scratch[i, S_BALL_E] = be
+    scratch[i, S_KE] = 0.5 * m * (va0 * va0 + va1 * va1 + va2 * va2)
+    scratch[i, S_KROT] = 0.5 * P.inertia[i] * (wa0 * wa0 + wa1 * wa1 + wa2 * wa2)
+    scratch[i, S_PE] = pe
+    scratch[i, S_DISP2] = d0 * d0 + d1 * d1 + d2 * d2
+    scratch[i, S_TOP_F] = -ft
+
+
 @njit(cache=True, parallel=True)
 def update_particles(P, B, C, W, ball, prm, iprm, scratch):
     """Gather forces per particle, add rod, ball and gravity, integrate (SPEC 3.1)."""
@@ -112,122 +235,26 @@ def update_particles(P, B, C, W, ball, prm, iprm, scratch):
     # named-tuple field inside prange
     x, v, q, w, Fp, Mp = P.x, P.v, P.q, P.w, P.F, P.M
     for i in prange(x.shape[0]):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        mx = 0.0
-        my = 0.0
-        mz = 0.0
-        for s in range(B.ptr[i], B.ptr[i + 1]):
-            b = B.idx[s]
-            if B.side[s] == 0:
-                fx += B.F[b, 0]
-                fy += B.F[b, 1]
-                fz += B.F[b, 2]
-                mx += B.M[b, 0]
-                my += B.M[b, 1]
-                mz += B.M[b, 2]
-            else:
-                fx -= B.F[b, 0]
-                fy -= B.F[b, 1]
-                fz -= B.F[b, 2]
-                mx += B.M[b, 3]
-                my += B.M[b, 4]
-                mz += B.M[b, 5]
-        if use_contacts:
-            for s in range(C.ptr[i], C.ptr[i + 1]):
-                p = C.idx[s]
-                if C.side[s] == 0:
-                    fx += C.F[p, 0]
-                    fy += C.F[p, 1]
-                    fz += C.F[p, 2]
-                    mx += C.M[p, 0]
-                    my += C.M[p, 1]
-                    mz += C.M[p, 2]
-                else:
-                    fx -= C.F[p, 0]
-                    fy -= C.F[p, 1]
-                    fz -= C.F[p, 2]
-                    mx += C.M[p, 3]
-                    my += C.M[p, 4]
-                    mz += C.M[p, 5]
-        fr, er = rod_force(x[i, 1], P.x0[i, 1], P.r[i], W.rod_k[i], W.rod_bonded[i] != 0,
-                           rod_contact, d_bottom)
-        fy += fr
-        ft = 0.0
-        if W.top_bonded[i]:
-            ft, et = platen_glue_force(x[i, 1], P.x0[i, 1], W.rod_k[i], d_top)
-            fy += ft
-            er += et
-        bfx = 0.0
-        bfy = 0.0
-        bfz = 0.0
-        be = 0.0
-        if mode != BALL_NONE:
-            bf, be = ball_contact_force((x[i, 0], x[i, 1], x[i, 2]), P.r[i], c, ball_r,
-                                        W.ball_k[i])
-            bfx, bfy, bfz = bf
-            fx += bfx
-            fy += bfy
-            fz += bfz
-        m = P.m[i]
-        fx += m * gx
-        fy += m * gy
-        fz += m * gz
-        Fp[i, 0] = fx
-        Fp[i, 1] = fy
-        Fp[i, 2] = fz
-        Mp[i, 0] = mx
-        Mp[i, 1] = my
-        Mp[i, 2] = mz
-        pe = -m * (gx * x[i, 0] + gy * x[i, 1] + gz * x[i, 2])
-        # semi-implicit Euler
-        a = dt / m
-        # kinetic energies at the step (mid-point of the velocities before and after the
-        # update), consistent with the potentials at x_n
-        va0 = v[i, 0] + 0.5 * fx * a
-        va1 = v[i, 1] + 0.5 * fy * a
-        va2 = v[i, 2] + 0.5 * fz * a
-        v[i, 0] += fx * a
-        v[i, 1] += fy * a
-        v[i, 2] += fz * a
-        x[i, 0] += v[i, 0] * dt
-        x[i, 1] += v[i, 1] * dt
-        x[i, 2] += v[i, 2] * dt
-        ai = dt / P.inertia[i]
-        wa0 = w[i, 0] + 0.5 * mx * ai
-        wa1 = w[i, 1] + 0.5 * my * ai
-        wa2 = w[i, 2] + 0.5 * mz * ai
-        w[i, 0] += mx * ai
-        w[i, 1] += my * ai
-        w[i, 2] += mz * ai
-        # q += dt/2 (0, w) (x) q, then normalise
-        q0, q1, q2, q3 = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-        w0, w1, w2 = w[i, 0], w[i, 1], w[i, 2]
-        h = 0.5 * dt
-        n0 = q0 + h * (-w0 * q1 - w1 * q2 - w2 * q3)
-        n1 = q1 + h * (w0 * q0 + w1 * q3 - w2 * q2)
-        n2 = q2 + h * (-w0 * q3 + w1 * q0 + w2 * q1)
-        n3 = q3 + h * (w0 * q2 - w1 * q1 + w2 * q0)
-        inv = 1.0 / math.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
-        q[i, 0] = n0 * inv
-        q[i, 1] = n1 * inv
-        q[i, 2] = n2 * inv
-        q[i, 3] = n3 * inv
-        d0 = x[i, 0] - C.x_build[i, 0]
-        d1 = x[i, 1] - C.x_build[i, 1]
-        d2 = x[i, 2] - C.x_build[i, 2]
-        scratch[i, S_ROD_F] = fr
-        scratch[i, S_ROD_E] = er
-        scratch[i, S_BFX] = -bfx
-        scratch[i, S_BFY] = -bfy
-        scratch[i, S_BFZ] = -bfz
-        scratch[i, S_BALL_E] = be
-        scratch[i, S_KE] = 0.5 * m * (va0 * va0 + va1 * va1 + va2 * va2)
-        scratch[i, S_KROT] = 0.5 * P.inertia[i] * (wa0 * wa0 + wa1 * wa1 + wa2 * wa2)
-        scratch[i, S_PE] = pe
-        scratch[i, S_DISP2] = d0 * d0 + d1 * d1 + d2 * d2
-        scratch[i, S_TOP_F] = -ft
+        particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
+                      use_contacts, rod_contact, d_bottom, d_top, scratch)
+
+
+@njit(cache=True, parallel=True)
+def update_particles_ids(P, B, C, W, ball, prm, iprm, scratch, ids):
+    """update_particles for the particles `ids` only (a domain's own: silcsim.engine.mpi)."""
+    dt = prm[P_DT]
+    mode = iprm[I_BALL_MODE]
+    use_contacts = iprm[I_CONTACTS] != 0
+    rod_contact = iprm[I_ROD_CONTACT] != 0
+    c = (ball[B_X], ball[B_Y], ball[B_Z])
+    ball_r = prm[P_BALL_R]
+    gx, gy, gz = prm[P_GX], prm[P_GY], prm[P_GZ]
+    d_bottom = W.wall_d[0]
+    d_top = W.wall_d[1]
+    x, v, q, w, Fp, Mp = P.x, P.v, P.q, P.w, P.F, P.M
+    for s in prange(len(ids)):
+        particle_step(ids[s], x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt,
+                      mode, use_contacts, rod_contact, d_bottom, d_top, scratch)
 
 
 @njit(cache=True, parallel=True)

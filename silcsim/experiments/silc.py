@@ -122,6 +122,9 @@ def build_silc(cfg: dict, spec: Specimen | None = None):
                      threads=run["threads"], ke_limit=1e3 * max(ball_energy, 1.0),
                      contact_after_break=run["contact_after_break"])
     sim.step = step0
+    # under mpiexec / srun with several ranks: the same run, decomposed (silcsim.engine.mpi)
+    from ..engine.mpi import distribute
+    sim = distribute(sim, run.get("decomposition_axis", "x"))
     info = dict(n_rod_bonded_start=int(np.sum(sim.walls.rod_bonded)), dt_ms=dt,
                 impact_speed_mm_per_ms=v0, ball_start_y_mm=y0, first_step=step0,
                 contact_step=contact_step, first_contact_travel_mm=travel, specimen_top_mm=top)
@@ -179,13 +182,13 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
         sim.load_checkpoint(ck)
         if checkpoint_every is None:
             checkpoint_every = meta.get("checkpoint_every")
-    else:
+    elif sim.is_root:
         (out / "config.yaml").write_text(dump_yaml(cfg))
     every = int(checkpoint_every if checkpoint_every is not None else
                 cfg["run"]["checkpoint_every"] or 0)
     end = _end_step(cfg, info)
     adaptive = cfg["run"]["stop"] == "adaptive"
-    bar = Progress(end * sim.dt, progress)
+    bar = Progress(end * sim.dt, progress if sim.is_root else False)
     vtk_times = sorted(cfg["output"].get("vtk_times") or [])
     vtk_steps = [info["contact_step"] + int(round(t / sim.dt)) for t in vtk_times]
     stop_reason = "duration"
@@ -199,11 +202,14 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
         sim.run(nxt - sim.step)
         bar.update(sim, sim.n_broken)
         if sim.step in vtk_steps:
-            _write_snapshot(sim, spec, out, cfg)
+            sim.gather()
+            if sim.is_root:
+                _write_snapshot(sim, spec, out, cfg)
         if every and sim.step % every == 0 and sim.step < end:
             sim.save_checkpoint(ck)
-            write_json({"config_hash": chash, "step": sim.step, "checkpoint_every": every},
-                       out / "checkpoint.json")
+            if sim.is_root:
+                write_json({"config_hash": chash, "step": sim.step,
+                            "checkpoint_every": every}, out / "checkpoint.json")
         if adaptive and sim.step % CHECK_EVERY == 0 and sim.step >= info["contact_step"] \
                 and fracture_over(sim, cfg, info):
             stop_reason = "fracture_over"
@@ -211,6 +217,9 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
     bar.update(sim, sim.n_broken, force=True)
     bar.close()
     wall = time.perf_counter() - t_wall0
+    sim.gather()
+    if not sim.is_root:   # MPI: rank 0 writes the results
+        return {"status": "done", "steps": int(sim.step)}
     summary = _write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason)
     for p in (ck, out / "checkpoint.json"):
         if p.exists():

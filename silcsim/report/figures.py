@@ -1539,6 +1539,10 @@ def fig_calibration(study: Study, w: _Writer):
         ok = np.isfinite(x) & np.isfinite(r)
         x, r = x[ok], r[ok]
         ax.plot(x, r, "o", ms=4, color="#1f4e9c", alpha=0.7, label="simulations")
+        if np.unique(x).size < 3:
+            ax.text(0.5, 0.5, f"{np.unique(x).size} value(s) of {xl.split(' (')[0]} among the "
+                    "finished runs:\nno fit yet", transform=ax.transAxes, ha="center",
+                    va="center", fontsize=9, color="0.4")
         xs = np.linspace(max(0.0, x.min() - 0.05) if x.size else 0, (x.max() if x.size else 1)
                          + 0.05, 100)
         th = model(xs, THESIS_K[ka], THESIS_K[kb])

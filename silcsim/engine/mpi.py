@@ -1,0 +1,965 @@
+"""Spatial domain decomposition over MPI ranks (SPEC 8): one simulation on several processes.
+
+    sim = distribute(Simulation(...), axes="x")   # unchanged when not under mpiexec
+    sim.run(n)                                     # collective: every rank calls it
+    sim.gather()                                   # every rank: the full, serial-layout state
+
+Design (docs/mpi.md has the long form):
+
+- **Boxes.** The ranks tile space along the decomposition axes ("x": slabs; "xz", "xyz": a
+  grid), cut at the particle-count quantiles of the first decomposition; the outer boxes
+  reach to infinity, so flying fragments always have an owner. A particle is *owned* by
+  the box its centre is in, re-assigned at every neighbour rebuild (the only time
+  particles migrate); the owner integrates it.
+- **Global indices, replicated arrays.** Every rank keeps the full-size arrays of the
+  serial engine (particles, bonds, the bond CSR) with the serial numbering, but touches
+  only its owned particles and their *ghosts*: copies of the particles its interactions
+  need (the partners of its candidate pairs and intact bonds), refreshed from their
+  owners after every step (x, v, q, w). A rank computes every bond and candidate pair
+  with at least one owned particle, exactly as the serial kernels do (interactions
+  across a boundary are computed on both sides: no force communication), and gathers
+  the forces per particle through the same global CSR, in the same bond-index then
+  pair order: the particle trajectories, the bond-break sequence and the contact
+  history are bit-identical to a serial run, for any number of ranks.
+- **Rebuilds** (when any particle moved more than skin/2, decided globally): owners
+  send migrating particles to their new owners; every owner sends the particles within
+  2 Rmax + skin of another box to it (the halo); each rank builds the candidate pairs
+  among its owned and halo particles (the serial cell search, same distance test),
+  keeps those with an owned particle, and takes their tangential history from its old
+  list or, for pairs it did not compute before, from the rank that did. Bond breaks
+  are exchanged as (bond, step) events at every rebuild and at the end of `run`.
+- **Reductions.** The wall and ball channels (rod force, ball force, their energies,
+  the top platen force) are non-zero for the few particles touching a wall or the ball:
+  those rows are gathered to every rank and summed in the serial engine's global chunk
+  order, bit-identical to the serial sums (so a dynamic ball moves exactly as in
+  serial). Kinetic, potential, bond and contact energies are summed per rank and then
+  in rank order: equal to the serial values to rounding (~1e-15 relative). The rebuild
+  trigger (max displacement), the blow-up check and the bond count are exact.
+- **Compute is partitioned** (kernels over the owned particles, local bonds and local
+  pairs); memory is not (every rank holds full-size arrays: ~0.8 kB per particle).
+
+MPI is optional: mpi4py is imported only when the process was started by an MPI launcher
+with more than one rank (or SILCSIM_MPI=1); no MPI call is made inside a Numba kernel.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import time
+
+import numba
+import numpy as np
+from numba import njit
+
+from ..errors import SimulationError
+from .bonds import bond_forces_ids
+from .contacts import contact_forces
+from .neighbours import adjacency, build_pairs, carry_history, find_pair_bonds
+from .simulation import SMALL_SYSTEM, Simulation
+from .state import (
+    B_FX,
+    B_FY,
+    B_FZ,
+    B_VX,
+    B_VY,
+    B_VZ,
+    B_WORK,
+    B_X,
+    B_Y,
+    B_Z,
+    BALL_DYNAMIC,
+    BALL_KINEMATIC,
+    I_BALL_MODE,
+    I_CONTACT_DELAY,
+    I_CONTACTS,
+    I_ROD_REBOND,
+    P_BALL_M,
+    P_BALL_RAMP,
+    P_BALL_V0,
+    P_CNU,
+    P_CY,
+    P_DT,
+    P_GX,
+    P_GY,
+    P_GZ,
+    P_KE_LIMIT,
+    P_MU_D,
+    P_MU_S,
+    P_RMAX,
+    P_ROD_BAND,
+    P_SKIN,
+    P_WALL_RAMP,
+    ST_BLOWUP,
+    ST_DONE,
+    Contacts,
+)
+from .stepper import (
+    _CHUNK,
+    IS_BROKEN,
+    IS_NREBUILD,
+    IS_REBUILD,
+    S_BALL_E,
+    S_BFX,
+    S_BFY,
+    S_BFZ,
+    S_DISP2,
+    S_KE,
+    S_KROT,
+    S_PE,
+    S_ROD_E,
+    S_ROD_F,
+    S_TOP_F,
+    kinematic_ball_step,
+    update_particles_ids,
+)
+
+AXES = "xyz"
+AXIS_CHOICES = ("x", "y", "z", "xy", "xz", "yz", "xyz")
+# per-rank reduction block: one header row of dense partial sums, then one row per
+# particle touching a wall or the ball (the "sparse" channels, summed exactly)
+(H_KE, H_KROT, H_PE, H_DISP2, H_NBRK, H_BOND_E, H_BEND, H_CONT_E, H_TOUCH) = range(9)
+(R_IDX, R_ROD_F, R_ROD_E, R_BFX, R_BFY, R_BFZ, R_BALL_E, R_TOP_F) = range(8)
+RED_W = 9
+GHOST_W = 13          # x(3) v(3) q(4) w(3)
+_TAG_GHOST, _TAG_X = 11, 12
+
+_world = None
+_world_checked = False
+
+
+# --- the MPI world, lazily ------------------------------------------------------------------
+def _launcher_size_hint() -> int:
+    """The number of ranks an MPI launcher announced in the environment (0: none)."""
+    for key in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS", "PMIX_SIZE",
+                "SLURM_STEP_NUM_TASKS"):
+        v = os.environ.get(key)
+        if v and v.strip().isdigit():
+            return int(v)
+    return 0
+
+
+def world():
+    """mpi4py's COMM_WORLD when this process is one of several MPI ranks, else None.
+
+    mpi4py is imported only when a launcher (mpiexec, srun) announced more than one rank
+    in the environment, or SILCSIM_MPI=1 asks for it; SILCSIM_MPI=0 turns MPI off."""
+    global _world, _world_checked
+    if _world_checked:
+        return _world
+    _world_checked = True
+    flag = os.environ.get("SILCSIM_MPI", "").strip().lower()
+    if flag in ("0", "no", "off", "false"):
+        return None
+    if flag not in ("1", "yes", "on", "true") and _launcher_size_hint() <= 1:
+        return None
+    try:
+        from mpi4py import MPI
+    except ImportError:
+        if _launcher_size_hint() > 1:
+            raise SimulationError(
+                "MPI: this process was started as one of several MPI ranks, but mpi4py is "
+                "not installed (pip install 'silcsim[mpi]'); run without mpiexec for a "
+                "serial run") from None
+        return None
+    comm = MPI.COMM_WORLD
+    if comm.Get_size() > 1:
+        _world = comm
+    return _world
+
+
+def is_root() -> bool:
+    """True in a serial run and on rank 0 of an MPI run."""
+    comm = world()
+    return comm is None or comm.Get_rank() == 0
+
+
+def distribute(sim: Simulation, axes: str = "x", comm=None) -> Simulation:
+    """The simulation decomposed over the MPI ranks (a ParallelSimulation), or `sim`
+    itself when this is not a multi-rank MPI run."""
+    comm = world() if comm is None else comm
+    if comm is None or comm.Get_size() < 2:
+        return sim
+    return ParallelSimulation.from_simulation(sim, comm, axes)
+
+
+def _mpi():
+    from mpi4py import MPI
+    return MPI
+
+
+# --- geometry of the decomposition --------------------------------------------------------
+def grid_counts(size: int, extents) -> tuple:
+    """Boxes per axis (product = size) that minimise the cut area for the given extents."""
+    k = len(extents)
+    best, best_cost = None, math.inf
+    for combo in itertools.product(range(1, size + 1), repeat=k):
+        if math.prod(combo) != size:
+            continue
+        cost = 0.0
+        for a in range(k):
+            other = math.prod(extents[b] for b in range(k) if b != a)
+            cost += (combo[a] - 1) * other
+        if cost < best_cost - 1e-12:
+            best, best_cost = combo, cost
+    return best
+
+
+@njit(cache=True)
+def _box_of(x, ids, axes, cuts, cptr, counts):
+    """Rank (flattened box index) of each particle in ids."""
+    out = np.empty(len(ids), dtype=np.int64)
+    na = len(axes)
+    for k in range(len(ids)):
+        i = ids[k]
+        rnk = 0
+        for a in range(na):
+            cell = np.searchsorted(cuts[cptr[a]:cptr[a + 1]], x[i, axes[a]], "right")
+            rnk = rnk * counts[a] + cell
+        out[k] = rnk
+    return out
+
+
+@njit(cache=True)
+def _halo_targets(x, ids, axes, cuts, cptr, counts, h, me):
+    """(rank, particle) pairs: the boxes other than `me` within h of each particle."""
+    na = len(axes)
+    lo = np.zeros(3, dtype=np.int64)
+    hi = np.zeros(3, dtype=np.int64)
+    cnt = np.ones(3, dtype=np.int64)
+    for a in range(na):
+        cnt[a] = counts[a]
+    cap = 4 * len(ids) + 16
+    dest = np.empty(cap, dtype=np.int64)
+    who = np.empty(cap, dtype=np.int64)
+    m = 0
+    for k in range(len(ids)):
+        i = ids[k]
+        for a in range(3):
+            lo[a] = 0
+            hi[a] = 0
+        for a in range(na):
+            c = x[i, axes[a]]
+            cu = cuts[cptr[a]:cptr[a + 1]]
+            lo[a] = np.searchsorted(cu, c - h, "right")
+            hi[a] = np.searchsorted(cu, c + h, "right")
+        for a0 in range(lo[0], hi[0] + 1):
+            for a1 in range(lo[1], hi[1] + 1):
+                for a2 in range(lo[2], hi[2] + 1):
+                    rnk = (a0 * cnt[1] + a1) * cnt[2] + a2
+                    if rnk == me:
+                        continue
+                    if m == cap:
+                        cap *= 2
+                        d2 = np.empty(cap, dtype=np.int64)
+                        w2 = np.empty(cap, dtype=np.int64)
+                        d2[:m] = dest[:m]
+                        w2[:m] = who[:m]
+                        dest, who = d2, w2
+                    dest[m] = rnk
+                    who[m] = i
+                    m += 1
+    return dest[:m], who[:m]
+
+
+# --- small kernels -------------------------------------------------------------------------
+@njit(cache=True)
+def _pack_state(ids, x, v, q, w, buf):
+    for k in range(len(ids)):
+        i = ids[k]
+        for c in range(3):
+            buf[k, c] = x[i, c]
+            buf[k, 3 + c] = v[i, c]
+            buf[k, 10 + c] = w[i, c]
+        for c in range(4):
+            buf[k, 6 + c] = q[i, c]
+
+
+@njit(cache=True)
+def _unpack_state(ids, x, v, q, w, buf):
+    for k in range(len(ids)):
+        i = ids[k]
+        for c in range(3):
+            x[i, c] = buf[k, c]
+            v[i, c] = buf[k, 3 + c]
+            w[i, c] = buf[k, 10 + c]
+        for c in range(4):
+            q[i, c] = buf[k, 6 + c]
+
+
+@njit(cache=True)
+def _local_bonds(owned, bptr, bidx, nb):
+    """Bonds with at least one owned particle, ascending."""
+    mark = np.zeros(nb, dtype=np.uint8)
+    for k in range(len(owned)):
+        i = owned[k]
+        for s in range(bptr[i], bptr[i + 1]):
+            mark[bidx[s]] = 1
+    return np.nonzero(mark)[0]
+
+
+@njit(cache=True)
+def _needed_ghosts(n, is_owned, owned, ci, cj, bptr, bidx, bside, bi, bj, alive):
+    """Particles not owned here that a local pair or intact bond needs, ascending."""
+    need = np.zeros(n, dtype=np.uint8)
+    for p in range(len(ci)):
+        if not is_owned[ci[p]]:
+            need[ci[p]] = 1
+        if not is_owned[cj[p]]:
+            need[cj[p]] = 1
+    for k in range(len(owned)):
+        i = owned[k]
+        for s in range(bptr[i], bptr[i + 1]):
+            b = bidx[s]
+            if alive[b]:
+                o = bj[b] if bside[s] == 0 else bi[b]
+                if not is_owned[o]:
+                    need[o] = 1
+    return np.nonzero(need)[0]
+
+
+@njit(cache=True)
+def _pick_rod_owned(x, owned, tagged, band, bonded):
+    for k in range(len(owned)):
+        i = owned[k]
+        bonded[i] = 1 if (tagged[i] and x[i, 1] < band) else 0
+
+
+@njit(cache=True)
+def _phase_a(k, B, W, ball, prm, iprm, lbonds, owner, me):
+    """Start of step k (the serial advance's order): kinematic ball and platens, then the
+    removal of the local bonds whose criterion exceeded 1 in the previous step.
+    Returns (ball displacement, bonds broken here whose first particle is owned)."""
+    dt = prm[P_DT]
+    dyb = 0.0
+    if iprm[I_BALL_MODE] == BALL_KINEMATIC:
+        dyb = -kinematic_ball_step(k, prm[P_BALL_RAMP], prm[P_BALL_V0], dt)
+        ball[B_Y] += dyb
+        ball[B_VY] = dyb / dt
+    for wi in range(2):
+        if W.wall_v[wi] != 0.0:
+            W.wall_d[wi] += kinematic_ball_step(k, prm[P_WALL_RAMP], W.wall_v[wi], dt)
+    nbrk = 0
+    for s in range(len(lbonds)):
+        b = lbonds[s]
+        if B.alive[b] and B.crit[b] > 1.0:
+            B.alive[b] = 0
+            B.break_step[b] = k
+            if owner[B.i[b]] == me:
+                nbrk += 1
+    return dyb, nbrk
+
+
+@njit(cache=True)
+def _phase_b(P, B, C, W, ball, prm, iprm, scratch, owned, lbonds, owner, me, nbrk, record,
+             out):
+    """Forces of the local bonds and pairs, integration of the owned particles; fills this
+    rank's reduction block `out` (header row + wall/ball rows) and returns its length."""
+    bond_forces_ids(P.x, P.q, B.i, B.j, B.D, B.const, B.alive, B.F, B.M, B.crit, B.energy,
+                    B.bend, lbonds)
+    use_contacts = iprm[I_CONTACTS] != 0
+    if use_contacts:
+        contact_forces(P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive,
+                       iprm[I_CONTACT_DELAY] != 0, C.T, prm[P_CY], prm[P_CNU], prm[P_MU_S],
+                       prm[P_MU_D], prm[P_DT], C.F, C.M, C.energy)
+    update_particles_ids(P, B, C, W, ball, prm, iprm, scratch, owned)
+    ke = 0.0
+    krot = 0.0
+    pe = 0.0
+    d2 = 0.0
+    row = 1
+    for k in range(len(owned)):
+        i = owned[k]
+        ke += scratch[i, S_KE]
+        krot += scratch[i, S_KROT]
+        pe += scratch[i, S_PE]
+        d2 = max(d2, scratch[i, S_DISP2])
+        if (scratch[i, S_ROD_F] != 0.0 or scratch[i, S_ROD_E] != 0.0
+                or scratch[i, S_BFX] != 0.0 or scratch[i, S_BFY] != 0.0
+                or scratch[i, S_BFZ] != 0.0 or scratch[i, S_BALL_E] != 0.0
+                or scratch[i, S_TOP_F] != 0.0):
+            out[row, R_IDX] = i
+            out[row, R_ROD_F] = scratch[i, S_ROD_F]
+            out[row, R_ROD_E] = scratch[i, S_ROD_E]
+            out[row, R_BFX] = scratch[i, S_BFX]
+            out[row, R_BFY] = scratch[i, S_BFY]
+            out[row, R_BFZ] = scratch[i, S_BFZ]
+            out[row, R_BALL_E] = scratch[i, S_BALL_E]
+            out[row, R_TOP_F] = scratch[i, S_TOP_F]
+            out[row, RED_W - 1] = 0.0
+            row += 1
+    for c in range(RED_W):
+        out[0, c] = 0.0
+    out[0, H_KE] = ke
+    out[0, H_KROT] = krot
+    out[0, H_PE] = pe
+    out[0, H_DISP2] = d2
+    out[0, H_NBRK] = nbrk
+    if record:
+        be = 0.0
+        bb = 0.0
+        for s in range(len(lbonds)):
+            b = lbonds[s]
+            if owner[B.i[b]] == me:
+                be += B.energy[b]
+                bb += B.bend[b]
+        ce = 0.0
+        nt = 0
+        if use_contacts:
+            for p in range(len(C.i)):
+                if owner[C.i[p]] == me:
+                    ce += C.energy[p]
+                    if C.energy[p] > 0.0:
+                        nt += 1
+        out[0, H_BOND_E] = be
+        out[0, H_BEND] = bb
+        out[0, H_CONT_E] = ce
+        out[0, H_TOUCH] = nt
+    return row
+
+
+@njit(cache=True)
+def _phase_c(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
+    """Combine the gathered reduction blocks (identically on every rank), move a dynamic
+    ball, set the rebuild trigger, record. red[r, 0, 0] is rank r's block length, the
+    block red[r, 1:1 + length]. Returns (status, nrec)."""
+    nr = red.shape[0]
+    dense = np.zeros(RED_W)
+    d2 = 0.0
+    nsp = 0
+    for r in range(nr):
+        for c in range(RED_W):
+            if c == H_DISP2:
+                d2 = max(d2, red[r, 1, c])
+            else:
+                dense[c] += red[r, 1, c]
+        nsp += int(red[r, 0, 0]) - 1
+    rows = np.empty((nsp, 2), dtype=np.int64)
+    key = np.empty(nsp)
+    m = 0
+    for r in range(nr):
+        for s in range(2, int(red[r, 0, 0]) + 1):
+            rows[m, 0] = r
+            rows[m, 1] = s
+            key[m] = red[r, s, R_IDX]
+            m += 1
+    order = np.argsort(key, kind="mergesort")
+    # the serial chunked column sums: sequential within each chunk of _CHUNK particles,
+    # then over the chunks; the zero rows left out change neither
+    sums = np.zeros(8)
+    part = np.zeros(8)
+    cur = -1
+    for t in range(nsp):
+        r = rows[order[t], 0]
+        s = rows[order[t], 1]
+        ch = int(red[r, s, R_IDX]) // _CHUNK
+        if ch != cur:
+            if cur >= 0:
+                for c in range(1, 8):
+                    sums[c] += part[c]
+            for c in range(1, 8):
+                part[c] = 0.0
+            cur = ch
+        for c in range(1, 8):
+            part[c] += red[r, s, c]
+    if cur >= 0:
+        for c in range(1, 8):
+            sums[c] += part[c]
+    istate[IS_BROKEN] += int(dense[H_NBRK])
+    dt = prm[P_DT]
+    mode = iprm[I_BALL_MODE]
+    fbx, fby, fbz = sums[R_BFX], sums[R_BFY], sums[R_BFZ]
+    ball_ke = 0.0
+    ball_pe = 0.0
+    if mode == BALL_KINEMATIC:
+        ball[B_WORK] += -0.5 * (ball[B_FY] + fby) * dyb
+    elif mode == BALL_DYNAMIC:
+        mb = prm[P_BALL_M]
+        ax = fbx / mb + prm[P_GX]
+        ay = fby / mb + prm[P_GY]
+        az = fbz / mb + prm[P_GZ]
+        ball_ke = 0.5 * mb * ((ball[B_VX] + 0.5 * ax * dt) ** 2
+                              + (ball[B_VY] + 0.5 * ay * dt) ** 2
+                              + (ball[B_VZ] + 0.5 * az * dt) ** 2)
+        ball_pe = -mb * (prm[P_GX] * ball[B_X] + prm[P_GY] * ball[B_Y]
+                         + prm[P_GZ] * ball[B_Z])
+        ball[B_VX] += (fbx / mb + prm[P_GX]) * dt
+        ball[B_VY] += (fby / mb + prm[P_GY]) * dt
+        ball[B_VZ] += (fbz / mb + prm[P_GZ]) * dt
+        ddx = ball[B_VX] * dt
+        ddy = ball[B_VY] * dt
+        ddz = ball[B_VZ] * dt
+        ball[B_X] += ddx
+        ball[B_Y] += ddy
+        ball[B_Z] += ddz
+        ball[B_WORK] -= (fbx * ddx + fby * ddy + fbz * ddz)
+    ball[B_FX] = fbx
+    ball[B_FY] = fby
+    ball[B_FZ] = fbz
+    skin = prm[P_SKIN]
+    if d2 > 0.25 * skin * skin:
+        istate[IS_REBUILD] = 1
+    ke = dense[H_KE] + dense[H_KROT]
+    if not (ke < prm[P_KE_LIMIT]):
+        return ST_BLOWUP, nrec
+    if k % rec_every == 0:
+        row = rec[nrec]
+        row[0] = k
+        row[1] = k * dt
+        row[2] = sums[R_ROD_F]
+        row[3] = fbx
+        row[4] = fby
+        row[5] = fbz
+        row[6] = ball[B_Y]
+        row[7] = ball[B_VY]
+        row[8] = nb - istate[IS_BROKEN]
+        row[9] = dense[H_KE]
+        row[10] = dense[H_KROT]
+        row[11] = dense[H_BOND_E]
+        row[19] = dense[H_BOND_E] + dense[H_BEND]
+        row[20] = sums[R_TOP_F]
+        row[21] = W.wall_d[0]
+        row[22] = W.wall_d[1]
+        row[12] = dense[H_CONT_E]
+        row[13] = sums[R_ROD_E]
+        row[14] = sums[R_BALL_E]
+        row[15] = dense[H_PE] + ball_pe
+        row[16] = ball[B_WORK]
+        row[17] = ball_ke
+        row[18] = dense[H_TOUCH]
+        nrec += 1
+    return ST_DONE, nrec
+
+
+# --- the distributed simulation ---------------------------------------------------------------
+class ParallelSimulation(Simulation):
+    """A Simulation whose particles are shared out over the ranks of an MPI communicator.
+
+    Build it with `distribute` (or `from_simulation`) from a Simulation constructed
+    identically on every rank; every method that changes or reads the state (run,
+    gather, save_checkpoint, load_checkpoint) is collective. Between runs the arrays are
+    only current for a rank's own particles; `gather()` makes them the full serial-layout
+    state on every rank (called before writing results)."""
+
+    @classmethod
+    def from_simulation(cls, sim: Simulation, comm, axes: str = "x") -> "ParallelSimulation":
+        obj = cls.__new__(cls)
+        obj.__dict__.update(sim.__dict__)
+        axes = (axes or "x").lower()
+        if axes not in AXIS_CHOICES:
+            raise ValueError(f"decomposition axes must be one of {AXIS_CHOICES}, got {axes!r}")
+        obj.comm = comm
+        obj._MPI = _mpi()
+        obj.rank = comm.Get_rank()
+        obj.nranks = comm.Get_size()
+        obj.axes_str = axes
+        obj.axes = np.array([AXES.index(a) for a in axes], dtype=np.int64)
+        obj._cuts = None
+        obj._distributed = False
+        obj._sync_from = 0
+        obj._red_cap = 64
+        obj._red_send = None
+        obj._red_local = np.empty((0, RED_W))
+        obj.timing = dict(compute=0.0, comm=0.0, rebuild=0.0, steps=0, rebuilds=0,
+                          migrated=0, history_moved=0)
+        return obj
+
+    @property
+    def is_root(self) -> bool:
+        return self.rank == 0
+
+    # --- decomposition ----------------------------------------------------------------------
+    def _set_cuts(self):
+        x = self.particles.x
+        ext = [float(np.ptp(x[:, a])) if len(x) else 1.0 for a in self.axes]
+        counts = grid_counts(self.nranks, [max(e, 1e-9) for e in ext])
+        cuts, cptr = [], [0]
+        for a, c in zip(self.axes, counts):
+            qs = np.quantile(x[:, a], np.arange(1, c) / c) if len(x) else np.zeros(c - 1)
+            cuts.append(np.asarray(qs, dtype=np.float64))
+            cptr.append(cptr[-1] + c - 1)
+        self.counts = np.array(counts, dtype=np.int64)
+        self._cuts = np.concatenate(cuts) if cuts else np.zeros(0)
+        self._cptr = np.array(cptr, dtype=np.int64)
+        # pairs interact within r_i + r_j + skin <= 2 Rmax + skin
+        self.halo = 2.0 * float(self.prm[P_RMAX]) + float(self.prm[P_SKIN])
+        self.halo *= 1.0 + 1e-9
+
+    def _box(self, ids):
+        return _box_of(self.particles.x, np.ascontiguousarray(ids, dtype=np.int64), self.axes,
+                       self._cuts, self._cptr, self.counts)
+
+    def _set_owned(self):
+        self.owned = np.nonzero(self.owner == self.rank)[0].astype(np.int64)
+        self.is_owned = (self.owner == self.rank).astype(np.uint8)
+
+    def _decompose(self):
+        """From the full state (identical on every rank) to the distributed one."""
+        if self._cuts is None:
+            self._set_cuts()
+        n = len(self.particles.r)
+        self.owner = self._box(np.arange(n))
+        self._set_owned()
+        C = self.contacts
+        if len(C.i):
+            keep = np.nonzero(self.is_owned[C.i] | self.is_owned[C.j])[0]
+            ci, cj = C.i[keep].copy(), C.j[keep].copy()
+            ptr, idx, side = adjacency(n, ci, cj)
+            self.contacts = Contacts(ci, cj, C.bond[keep].copy(), C.T[keep].copy(),
+                                     C.F[keep].copy(), C.M[keep].copy(), C.energy[keep].copy(),
+                                     ptr, idx, side, C.x_build)
+        self._sync_from = self.step
+        self._set_lists()
+        self._distributed = True
+
+    def _set_lists(self):
+        """Local bonds, ghosts and the per-step ghost send/receive lists."""
+        P, B, C = self.particles, self.bonds, self.contacts
+        n = len(P.r)
+        self.lbonds = _local_bonds(self.owned, B.ptr, B.idx, len(B.i))
+        ghosts = _needed_ghosts(n, self.is_owned, self.owned, C.i, C.j, B.ptr, B.idx, B.side,
+                                B.i, B.j, B.alive)
+        gown = self.owner[ghosts]
+        req = {int(o): ghosts[gown == o] for o in np.unique(gown)}
+        got = self._exchange({d: a.astype(np.float64).reshape(-1, 1) for d, a in req.items()},
+                             1, tag=_TAG_X)
+        self._recv = [(s, a, np.empty((len(a), GHOST_W))) for s, a in sorted(req.items())]
+        self._send = [(d, a[:, 0].astype(np.int64), np.empty((len(a), GHOST_W)))
+                      for d, a in sorted(got.items())]
+        self.n_ghosts = len(ghosts)
+
+    # --- communication helpers -----------------------------------------------------------------
+    def _exchange(self, sends: dict, width: int, tag: int) -> dict:
+        """Sparse all-to-all of float64 row blocks: sends[dest] (k, width) -> recv[src]."""
+        MPI = _mpi()
+        comm, size = self.comm, self.nranks
+        counts = np.zeros(size, dtype=np.int64)
+        for d, a in sends.items():
+            if d != self.rank:
+                counts[d] = len(a)
+        rcounts = np.empty(size, dtype=np.int64)
+        comm.Alltoall(counts, rcounts)
+        reqs, out = [], {}
+        for s in range(size):
+            if s != self.rank and rcounts[s] > 0:
+                buf = np.empty((int(rcounts[s]), width))
+                out[s] = buf
+                reqs.append(comm.Irecv(buf, source=s, tag=tag))
+        keep = []
+        for d, a in sends.items():
+            if d != self.rank and len(a):
+                a = np.ascontiguousarray(a, dtype=np.float64)
+                keep.append(a)
+                reqs.append(comm.Isend(a, dest=d, tag=tag))
+        MPI.Request.Waitall(reqs)
+        return out
+
+    def _ghost_start(self):
+        P = self.particles
+        reqs = []
+        for s, ids, buf in self._recv:
+            reqs.append(self.comm.Irecv(buf, source=s, tag=_TAG_GHOST))
+        for d, ids, buf in self._send:
+            _pack_state(ids, P.x, P.v, P.q, P.w, buf)
+            reqs.append(self.comm.Isend(buf, dest=d, tag=_TAG_GHOST))
+        return reqs
+
+    def _ghost_finish(self, reqs):
+        self._MPI.Request.Waitall(reqs)
+        P = self.particles
+        for s, ids, buf in self._recv:
+            _unpack_state(ids, P.x, P.v, P.q, P.w, buf)
+
+    def _allgather_rows(self, block):
+        """Every rank's (k, w) float64 block, concatenated in rank order, and the k's."""
+        comm = self.comm
+        k = np.array([len(block)], dtype=np.int64)
+        counts = np.empty(self.nranks, dtype=np.int64)
+        comm.Allgather(k, counts)
+        w = block.shape[1]
+        out = np.empty((int(counts.sum()), w))
+        comm.Allgatherv(np.ascontiguousarray(block), [out, counts * w])
+        return out, counts
+
+    def _allgather_reduction(self, red):
+        """Every rank's reduction block in one collective, as (nranks, cap + 1, RED_W):
+        [r, 0, 0] holds rank r's block length, [r, 1:] the block. The capacity is agreed
+        on all ranks; when a block overflows it, the gather is repeated with a larger one."""
+        while True:
+            cap = self._red_cap
+            if self._red_send is None or len(self._red_send) != cap + 1:
+                self._red_send = np.zeros((cap + 1, RED_W))
+                self._red_recv = np.empty((self.nranks, cap + 1, RED_W))
+            buf = self._red_send
+            k = len(red)
+            buf[0, 0] = k
+            m = min(k, cap)
+            buf[1:m + 1] = red[:m]
+            self.comm.Allgather(buf, self._red_recv)
+            kmax = int(self._red_recv[:, 0, 0].max())
+            if kmax <= cap:
+                return self._red_recv
+            self._red_cap = int(1.5 * kmax) + 16
+
+    def _sync_breaks(self):
+        """Make alive / break_step of every bond the same on all ranks (breaks are
+        decided where a bond is computed)."""
+        B = self.bonds
+        lb = self.lbonds
+        new = lb[B.break_step[lb] >= self._sync_from]
+        block = np.empty((len(new), 2))
+        block[:, 0] = new
+        block[:, 1] = B.break_step[new]
+        allb, _ = self._allgather_rows(block)
+        if len(allb):
+            ids = allb[:, 0].astype(np.int64)
+            B.alive[ids] = 0
+            B.break_step[ids] = allb[:, 1].astype(np.int64)
+        self._sync_from = self.step
+
+    # --- the neighbour rebuild ----------------------------------------------------------------
+    def _rebuild(self, k):
+        P, B, C, W = self.particles, self.bonds, self.contacts, self.walls
+        n = len(P.r)
+        me = self.rank
+        self._sync_breaks()
+        # 1. migration: owners re-assign their particles by position
+        old_owner = self.owner.copy()
+        new = self._box(self.owned)
+        mv = new != me
+        mig, dst = self.owned[mv], new[mv]
+        sends = {}
+        for d in np.unique(dst):
+            ids = mig[dst == d]
+            buf = np.empty((len(ids), GHOST_W + 1))
+            buf[:, 0] = ids
+            _pack_state(ids, P.x, P.v, P.q, P.w, buf[:, 1:])
+            sends[int(d)] = buf
+        got = self._exchange(sends, GHOST_W + 1, tag=_TAG_X)
+        for s, buf in got.items():
+            ids = buf[:, 0].astype(np.int64)
+            _unpack_state(ids, P.x, P.v, P.q, P.w, np.ascontiguousarray(buf[:, 1:]))
+        moves = np.empty((len(mig), 2))
+        moves[:, 0] = mig
+        moves[:, 1] = dst
+        allm, _ = self._allgather_rows(moves)
+        self.timing["migrated"] += len(allm)
+        if len(allm):
+            self.owner[allm[:, 0].astype(np.int64)] = allm[:, 1].astype(np.int64)
+        self._set_owned()
+        use_contacts = self.iprm[I_CONTACTS] != 0
+        if use_contacts:
+            # 2. halo: every owner sends its particles within 2 Rmax + skin of another box
+            dest, who = _halo_targets(P.x, self.owned, self.axes, self._cuts, self._cptr,
+                                      self.counts, self.halo, me)
+            sends = {}
+            for d in np.unique(dest):
+                ids = who[dest == d]
+                buf = np.empty((len(ids), GHOST_W + 1))
+                buf[:, 0] = ids
+                _pack_state(ids, P.x, P.v, P.q, P.w, buf[:, 1:])
+                sends[int(d)] = buf
+            got = self._exchange(sends, GHOST_W + 1, tag=_TAG_X)
+            halo = [self.owned]
+            for s, buf in got.items():
+                ids = buf[:, 0].astype(np.int64)
+                _unpack_state(ids, P.x, P.v, P.q, P.w, np.ascontiguousarray(buf[:, 1:]))
+                halo.append(ids)
+            L = np.unique(np.concatenate(halo))
+            # 3. candidate pairs among owned + halo (the serial search on the subset)
+            li, lj = build_pairs(np.ascontiguousarray(P.x[L]), np.ascontiguousarray(P.r[L]),
+                                 float(self.prm[P_SKIN]), float(self.prm[P_RMAX]))
+            ci, cj = L[li], L[lj]
+            keep = (self.is_owned[ci] | self.is_owned[cj]) != 0
+            ci, cj = np.ascontiguousarray(ci[keep]), np.ascontiguousarray(cj[keep])
+            # 4. tangential history: pairs this rank did not compute before get theirs from
+            # the old owner of their first particle
+            oi, oj, oT = C.i, C.j, C.T
+            first = old_owner[oi] == me
+            touch = first & np.any(oT != 0.0, axis=1)
+            ti, tj, tT = oi[touch], oj[touch], oT[touch]
+            no_i, no_j = self.owner[ti], self.owner[tj]
+            oo_i, oo_j = old_owner[ti], old_owner[tj]
+            sel_i = (no_i != oo_i) & (no_i != oo_j)
+            sel_j = (no_j != oo_i) & (no_j != oo_j)
+            blocks = {}
+            for d in np.unique(np.concatenate([no_i[sel_i], no_j[sel_j]])):
+                sel = np.nonzero((sel_i & (no_i == d)) | (sel_j & (no_j == d)))[0]
+                buf = np.empty((len(sel), 5))
+                buf[:, 0] = ti[sel]
+                buf[:, 1] = tj[sel]
+                buf[:, 2:5] = tT[sel]
+                blocks[int(d)] = buf
+            got = self._exchange(blocks, 5, tag=_TAG_X)
+            self.timing["history_moved"] += sum(len(g) for g in got.values())
+            if got:
+                extra = np.concatenate(list(got.values()))
+                ai = np.concatenate([oi, extra[:, 0].astype(np.int64)])
+                aj = np.concatenate([oj, extra[:, 1].astype(np.int64)])
+                aT = np.concatenate([oT, extra[:, 2:5]])
+                o = np.lexsort((aj, ai))
+                oi, oj, oT = (np.ascontiguousarray(ai[o]), np.ascontiguousarray(aj[o]),
+                              np.ascontiguousarray(aT[o]))
+            T = carry_history(oi, oj, oT, ci, cj)
+            cbond = find_pair_bonds(ci, cj, B.ptr, B.idx, B.side, B.i, B.j)
+            dead = cbond >= 0
+            dead[dead] = B.alive[cbond[dead]] == 0
+            cbond[dead] = -1
+            ptr, idx, side = adjacency(n, ci, cj)
+            m = len(ci)
+            self.contacts = Contacts(ci, cj, cbond, T, np.zeros((m, 3)), np.zeros((m, 6)),
+                                     np.zeros(m), ptr, idx, side, P.x.copy())
+        else:
+            C.x_build[:, :] = P.x
+        if self.iprm[I_ROD_REBOND]:
+            _pick_rod_owned(P.x, self.owned, W.rod_tagged, float(self.prm[P_ROD_BAND]),
+                            W.rod_bonded)
+        # 5. bonds, ghosts, send lists; the new ghosts get their current state
+        self._set_lists()
+        self._ghost_finish(self._ghost_start())
+        self.istate[IS_REBUILD] = 0
+        self.istate[IS_NREBUILD] += 1
+
+    # --- running --------------------------------------------------------------------------------
+    def _set_threads(self):
+        """threads > 0: that many per rank; 0: the node's cores shared by its ranks."""
+        nmax = numba.config.NUMBA_NUM_THREADS
+        if self.threads and self.threads > 0:
+            n = min(int(self.threads), nmax)
+        else:
+            local = getattr(self, "_local_ranks", None)
+            if local is None:
+                MPI = _mpi()
+                local = self.comm.Split_type(MPI.COMM_TYPE_SHARED).Get_size()
+                self._local_ranks = local
+            n = max(1, (os.cpu_count() or 1) // local)
+            n = min(n, nmax)
+            if len(self.particles.r) / self.nranks < SMALL_SYSTEM:
+                n = 1
+        numba.set_num_threads(n)
+
+    def run(self, nsteps: int) -> None:
+        """Advance nsteps time steps (collective), recording every `record_every` steps."""
+        self._set_threads()
+        if not self._distributed:
+            self._decompose()
+        tm = self.timing
+        nrec = 0
+        rec = self._rec
+        nb = len(self.bonds.i)
+        clock = time.perf_counter
+        for _ in range(int(nsteps)):
+            k = self.step
+            t0 = clock()
+            dyb, nbrk = _phase_a(k, self.bonds, self.walls, self.ball_state, self.prm,
+                                 self.iprm, self.lbonds, self.owner, self.rank)
+            if self.istate[IS_REBUILD]:
+                t1 = clock()
+                tm["compute"] += t1 - t0
+                self._rebuild(k)
+                t0 = clock()
+                tm["rebuild"] += t0 - t1
+                tm["rebuilds"] += 1
+            record = k % self.record_every == 0
+            if len(self._red_local) != len(self.owned) + 1:
+                self._red_local = np.empty((len(self.owned) + 1, RED_W))
+            nred = _phase_b(self.particles, self.bonds, self.contacts, self.walls,
+                            self.ball_state, self.prm, self.iprm, self._scratch, self.owned,
+                            self.lbonds, self.owner, self.rank, nbrk, record,
+                            self._red_local)
+            red = self._red_local[:nred]
+            t1 = clock()
+            reqs = self._ghost_start()
+            allred = self._allgather_reduction(red)
+            self._ghost_finish(reqs)
+            t2 = clock()
+            status, nrec = _phase_c(k, allred, self.ball_state, self.prm, self.iprm,
+                                    self.istate, self.walls, rec, nrec, self.record_every, dyb,
+                                    nb)
+            t3 = clock()
+            tm["compute"] += (t1 - t0) + (t3 - t2)
+            tm["comm"] += t2 - t1
+            tm["steps"] += 1
+            self.step += 1
+            if nrec == rec.shape[0] or status == ST_BLOWUP:
+                self._rec_chunks.append(rec[:nrec].copy())
+                nrec = 0
+            if status == ST_BLOWUP:
+                raise SimulationError(
+                    f"simulation blew up at step {self.step} (t = {self.time:.5g} ms): kinetic "
+                    f"energy is not finite or exceeds the limit; lower run.dt_factor")
+        if nrec:
+            self._rec_chunks.append(rec[:nrec].copy())
+        self._sync_breaks()
+
+    # --- the full state ------------------------------------------------------------------------
+    def gather(self) -> None:
+        """Collective: the full state, in the serial layout, on every rank (the contact list
+        becomes the serial one). The next `run` decomposes again."""
+        if not self._distributed:
+            return
+        self._sync_breaks()
+        P, B, C, W = self.particles, self.bonds, self.contacts, self.walls
+        own = self.owned
+        blk = np.concatenate([own[:, None].astype(np.float64), P.x[own], P.v[own], P.q[own],
+                              P.w[own], P.F[own], P.M[own], C.x_build[own],
+                              W.rod_bonded[own, None].astype(np.float64)], axis=1)
+        allp, _ = self._allgather_rows(blk)
+        ids = allp[:, 0].astype(np.int64)
+        xb = np.array(C.x_build, copy=True)
+        for arr, a, b in ((P.x, 1, 4), (P.v, 4, 7), (P.q, 7, 11), (P.w, 11, 14),
+                          (P.F, 14, 17), (P.M, 17, 20), (xb, 20, 23)):
+            arr[ids] = allp[:, a:b]
+        W.rod_bonded[ids] = allp[:, 23].astype(np.uint8)
+        lb = self.lbonds
+        ob = lb[self.owner[B.i[lb]] == self.rank]
+        blk = np.concatenate([ob[:, None].astype(np.float64), B.crit[ob, None],
+                              B.energy[ob, None], B.bend[ob, None], B.F[ob], B.M[ob]], axis=1)
+        allb, _ = self._allgather_rows(blk)
+        bid = allb[:, 0].astype(np.int64)
+        B.crit[bid] = allb[:, 1]
+        B.energy[bid] = allb[:, 2]
+        B.bend[bid] = allb[:, 3]
+        B.F[bid] = allb[:, 4:7]
+        B.M[bid] = allb[:, 7:13]
+        op = np.nonzero(self.owner[C.i] == self.rank)[0]
+        blk = np.concatenate([C.i[op, None].astype(np.float64), C.j[op, None].astype(np.float64),
+                              C.bond[op, None].astype(np.float64), C.T[op], C.F[op], C.M[op],
+                              C.energy[op, None]], axis=1)
+        allc, _ = self._allgather_rows(blk)
+        ci = allc[:, 0].astype(np.int64)
+        cj = allc[:, 1].astype(np.int64)
+        o = np.lexsort((cj, ci))
+        allc, ci, cj = allc[o], np.ascontiguousarray(ci[o]), np.ascontiguousarray(cj[o])
+        n = len(P.r)
+        ptr, idx, side = adjacency(n, ci, cj)
+        self.contacts = Contacts(ci, cj, np.ascontiguousarray(allc[:, 2].astype(np.int64)),
+                                 np.ascontiguousarray(allc[:, 3:6]),
+                                 np.ascontiguousarray(allc[:, 6:9]),
+                                 np.ascontiguousarray(allc[:, 9:15]),
+                                 np.ascontiguousarray(allc[:, 15]), ptr, idx, side, xb)
+        self._distributed = False
+
+    def save_checkpoint(self, path) -> None:
+        """Collective: the full state is gathered and rank 0 writes it (the serial format:
+        a serial run can resume it and vice versa)."""
+        self.gather()
+        if self.is_root:
+            super().save_checkpoint(path)
+        self.comm.Barrier()
+
+    def load_checkpoint(self, path) -> None:
+        super().load_checkpoint(path)
+        self._distributed = False
+        self._sync_from = self.step
+
+    def timing_summary(self) -> dict:
+        """This rank's time split (s) and, over all ranks, the mean communication share."""
+        t = dict(self.timing)
+        tot = t["compute"] + t["comm"] + t["rebuild"]
+        t["total"] = tot
+        t["comm_share"] = t["comm"] / tot if tot > 0 else 0.0
+        shares = self.comm.allgather(t["comm_share"])
+        t["comm_share_mean"] = float(np.mean(shares))
+        t["owned"] = int(len(self.owned)) if self._distributed else None
+        return t
