@@ -36,7 +36,7 @@ Design (docs/mpi.md has the long form):
   in rank order: equal to the serial values to rounding (~1e-15 relative). The rebuild
   trigger (max displacement), the blow-up check and the bond count are exact.
 - **Compute is partitioned** (kernels over the owned particles, local bonds and local
-  pairs); memory is not (every rank holds full-size arrays: ~0.8 kB per particle).
+  pairs); memory is not (every rank holds full-size arrays: ~1.2 kB per particle).
 
 MPI is optional: mpi4py is imported only when the process was started by an MPI launcher
 with more than one rank (or SILCSIM_MPI=1); no MPI call is made inside a Numba kernel.
@@ -743,7 +743,7 @@ class ParallelSimulation(Simulation):
         moves[:, 0] = mig
         moves[:, 1] = dst
         allm, _ = self._allgather_rows(moves)
-        self.timing["migrated"] += len(allm)
+        self.timing["migrated"] += len(mig)   # this rank's emigrants
         if len(allm):
             self.owner[allm[:, 0].astype(np.int64)] = allm[:, 1].astype(np.int64)
         self._set_owned()
