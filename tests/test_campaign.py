@@ -196,6 +196,22 @@ def test_campaign_files_in_repo_expand():
     assert counts["calibration-thesis"] == 2 * (5 * 5 + 7 * 5)   # Table 3.2 pairs, UCS + UTS
 
 
+@pytest.mark.parametrize("stem", ["calibration-quick", "demo", "cracks-quick"])
+def test_repo_campaign_manifests_write_and_read_back(tmp_path, stem):
+    """Every column name is unique (a swept `experiment:` once broke Parquet writing)."""
+    camp = load_campaign(ROOT / "campaigns" / f"{stem}.yaml")
+    jobs = expand(camp)
+    out = tmp_path / "jobs.parquet"
+    from silcsim.campaign import write_manifest
+
+    write_manifest(camp, jobs, out)
+    df = pd.read_parquet(out)
+    assert len(df) == len(jobs) and df.columns.is_unique
+    assert df["job_id"].tolist() == [j.job_id for j in jobs]
+    if stem == "calibration-quick":
+        assert sorted(set(df["experiment"])) == ["tension", "ucs"]
+
+
 # ------------------------------------------------------------------ SLURM scripts
 
 def test_template_file_matches_builtin_copy():

@@ -571,8 +571,11 @@ def manifest_frame(camp: Campaign, jobs: list[Job]):
                     "mpi_ranks": j.mpi_ranks, "out_dir": str(j.out_dir),
                     "config_json": json.dumps(j.config, sort_keys=True)})
         rows.append(row)
-    cols = (["job_id", "index", "point", "repeat", "seed"] + [swept_column(k) for k in keys]
-            + ["label", "experiment", "mpi_ranks", "out_dir", "config_json"])
+    swept = [swept_column(k) for k in keys]
+    # a swept `experiment` is already a column of its own; keep it once, among the swept
+    cols = (["job_id", "index", "point", "repeat", "seed"] + swept
+            + [c for c in ("label", "experiment", "mpi_ranks", "out_dir", "config_json")
+               if c not in swept])
     df = pd.DataFrame(rows, columns=cols)
     for c in ("index", "point", "repeat", "seed", "mpi_ranks"):
         df[c] = df[c].astype("int64")

@@ -6,7 +6,8 @@ move together (ucs) or apart (tension) at a relative platens.speed reached linea
 platens.ramp_steps. Stress = mean platen force / initial cross-section; axial strain from
 the mean heights of two sphere layers at 25 % and 75 % of the height; diametral strain
 from a ring of surface spheres at mid-height. Y and nu come from the linear part of the
-rising branch, UCS / UTS is the peak stress.
+rising branch, UCS / UTS is the peak stress. youngs_modulus_platen_MPa is the modulus a
+press would report, from the platen travel (glue springs and end effects included).
 """
 from __future__ import annotations
 
@@ -83,14 +84,19 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
     rows = []
     stop_reason = "duration"
     while sim.step < max_steps:
-        sim.run(min(SAMPLE_EVERY, max_steps - sim.step))
+        # the record of step k holds the forces of the positions after k steps: read the
+        # gauges now, before the chunk whose first step (k) is recorded
+        k = sim.step
         x = sim.particles.x
-        rec = sim.records()[-1]
         gauge = x[l75, 1].mean() - x[l25, 1].mean()
         ring_r = np.hypot(x[ring, 0], x[ring, 2]).mean()
+        sim.run(min(SAMPLE_EVERY, max_steps - k))
+        rec = sim.records()[-1]
+        assert int(rec[0]) == k, "record and gauge sample out of step"
         fb, ft = rec[2], rec[20]
-        rows.append((sim.step, sim.time, (gauge - gauge0) / gauge0, (ring_r - ring_r0) / ring_r0,
-                     sign * 0.5 * (fb + ft) / area, fb, ft, sim.n_broken))
+        rows.append((k, k * dt, (gauge - gauge0) / gauge0, (ring_r - ring_r0) / ring_r0,
+                     sign * 0.5 * (fb + ft) / area, fb, ft, sim.n_bonds - int(rec[8]),
+                     (rec[22] - rec[21]) / height))
         if sim.step % CHECK_EVERY == 0 and sim.n_broken > 0:
             s = np.array([row[4] for row in rows])
             k = int(np.argmax(s))
@@ -99,7 +105,7 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
                 break
     ss = pd.DataFrame(rows, columns=["step", "time_ms", "axial_strain", "diametral_strain",
                                      "stress_MPa", "bottom_force_N", "top_force_N",
-                                     "broken_bonds"])
+                                     "broken_bonds", "platen_strain"])
     # compression: report strains and stress as positive numbers in their loading sense
     ea = -sign * ss["axial_strain"].to_numpy()
     ed = -sign * ss["diametral_strain"].to_numpy()
@@ -107,6 +113,9 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
     lo, hi = cfg["analysis"]["stiffness_range"]
     Ym = youngs_modulus(ea, st, lo, hi)
     nu = poisson_ratio(ea, ed, st, lo, hi)
+    # what a laboratory press reports: strain from the platen travel (includes the glue)
+    ep = -sign * ss["platen_strain"].to_numpy()
+    Yp = youngs_modulus(ep, st, lo, hi)
     peak = peak_stress(st)
     k = int(np.nanargmax(st)) if len(st) else 0
     row = {f"config.{key}": v for key, v in flatten(cfg).items()}
@@ -120,6 +129,7 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
         "specimen_radius_mm": radius, "n_gauge_layer_spheres": int(len(l25) + len(l75)),
         "n_ring_spheres": int(len(ring)),
         "youngs_modulus_MPa": Ym, "poisson_ratio": nu, "peak_stress_MPa": peak,
+        "youngs_modulus_platen_MPa": Yp,
         "strain_at_peak": float(ea[k]) if len(ea) else np.nan,
         "broken_bonds_end_pct": 100.0 * sim.n_broken / max(sim.n_bonds, 1),
         "youngs_ratio": Ym / m["youngs_modulus"],
@@ -127,6 +137,7 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
     row["ucs_MPa" if kind == "ucs" else "uts_MPa"] = peak
     ss["axial_strain_loading"] = ea
     ss["diametral_strain_loading"] = ed
+    ss["platen_strain_loading"] = ep
     write_parquet(ss, out / "stress_strain.parquet")
     write_parquet(pd.DataFrame([row]), out / "summary.parquet")
     write_json({k2: v for k2, v in row.items() if not k2.startswith("config.")},
