@@ -10,14 +10,20 @@ wall_force.dat (Fx Fy Fz of both walls every record_every steps), pos_l25.dat an
 pos_l75.dat (SUM of the layer centres), nbonds.dat, run.json.
 """
 import json
-import math
 import os
 import sys
 import time
 
-from esys.lsm import (BrittleBeamPrms, FrictionPrms, InteractionScalarFieldSaverPrms, LsmMpi,
-                      NRotSoftBondedWallPrms, Runnable, TaggedParticleVectorFieldSaverPrms,
-                      WallVectorFieldSaverPrms)
+from esys.lsm import (
+    BrittleBeamPrms,
+    FrictionPrms,
+    InteractionScalarFieldSaverPrms,
+    LsmMpi,
+    NRotSoftBondedWallPrms,
+    Runnable,
+    TaggedParticleVectorFieldSaverPrms,
+    WallVectorFieldSaverPrms,
+)
 from esys.lsm.util import Vec3
 
 case = sys.argv[1]
