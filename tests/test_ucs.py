@@ -78,6 +78,24 @@ def test_quick_ucs_is_linear_then_peaks_then_drops(quick_ucs):
     assert 0.3 < row["youngs_modulus_MPa"] / 20000.0 < 1.5
     assert 0.0 < row["poisson_ratio"] < 0.5
     assert row["broken_bonds_end_pct"] > 1.0
+    assert row["peak_reached"]
+    # the platen-travel modulus includes the glue springs: softer than the gauge modulus
+    assert 0.3 < row["youngs_modulus_platen_MPa"] / row["youngs_modulus_MPa"] < 1.0
+    # the first sample is the unloaded state (forces and gauges of the same step)
+    assert ss.step.iloc[0] == 0 and ss.stress_MPa.iloc[0] == 0.0
+
+
+def test_a_run_stopped_before_failure_reports_no_strength(tmp_path):
+    cfg = load_config({
+        "experiment": "tension",
+        "specimen": {"shape": "cylinder", "diameter": "10 mm", "length": "20 mm", "axis": "y",
+                     "r_max": "1.25 mm", "seed": 2},
+        "material": {"youngs_modulus": "20 GPa", "cohesion": "60 MPa"}, "gravity": 0,
+        "platens": {"speed": "2 m/s", "ramp_steps": 1000}, "run": {"max_steps": 1500}})
+    row = run_job(cfg, tmp_path)
+    assert row["stop_reason"] == "duration" and not row["peak_reached"]
+    assert np.isnan(row["uts_MPa"]) and row["peak_stress_MPa"] > 0
+    assert np.isfinite(row["youngs_modulus_MPa"])
 
 
 def test_ucs_needs_a_vertical_cylinder(tmp_path):

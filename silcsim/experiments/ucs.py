@@ -134,7 +134,10 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
         "broken_bonds_end_pct": 100.0 * sim.n_broken / max(sim.n_bonds, 1),
         "youngs_ratio": Ym / m["youngs_modulus"],
     })
-    row["ucs_MPa" if kind == "ucs" else "uts_MPa"] = peak
+    # a run that ended (run.duration / max_steps) before the stress fell off its peak has
+    # not measured a strength: keep the series and Y, but no UCS / UTS
+    row["peak_reached"] = stop_reason == "failed"
+    row["ucs_MPa" if kind == "ucs" else "uts_MPa"] = peak if row["peak_reached"] else np.nan
     ss["axial_strain_loading"] = ea
     ss["diametral_strain_loading"] = ed
     ss["platen_strain_loading"] = ep
