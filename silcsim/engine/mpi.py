@@ -58,31 +58,18 @@ from .contacts import contact_forces
 from .neighbours import adjacency, build_pairs, carry_history, find_pair_bonds
 from .simulation import SMALL_SYSTEM, Simulation
 from .state import (
-    B_FX,
-    B_FY,
-    B_FZ,
-    B_VX,
     B_VY,
-    B_VZ,
-    B_WORK,
-    B_X,
     B_Y,
-    B_Z,
-    BALL_DYNAMIC,
     BALL_KINEMATIC,
     I_BALL_MODE,
     I_CONTACT_DELAY,
     I_CONTACTS,
     I_ROD_REBOND,
-    P_BALL_M,
     P_BALL_RAMP,
     P_BALL_V0,
     P_CNU,
     P_CY,
     P_DT,
-    P_GX,
-    P_GY,
-    P_GZ,
     P_KE_LIMIT,
     P_MU_D,
     P_MU_S,
@@ -110,8 +97,10 @@ from .stepper import (
     S_ROD_E,
     S_ROD_F,
     S_TOP_F,
+    ball_step,
     kinematic_ball_step,
     update_particles_ids,
+    write_record,
 )
 
 AXES = "xyz"
@@ -469,33 +458,7 @@ def _phase_c(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
     dt = prm[P_DT]
     mode = iprm[I_BALL_MODE]
     fbx, fby, fbz = sums[R_BFX], sums[R_BFY], sums[R_BFZ]
-    ball_ke = 0.0
-    ball_pe = 0.0
-    if mode == BALL_KINEMATIC:
-        ball[B_WORK] += -0.5 * (ball[B_FY] + fby) * dyb
-    elif mode == BALL_DYNAMIC:
-        mb = prm[P_BALL_M]
-        ax = fbx / mb + prm[P_GX]
-        ay = fby / mb + prm[P_GY]
-        az = fbz / mb + prm[P_GZ]
-        ball_ke = 0.5 * mb * ((ball[B_VX] + 0.5 * ax * dt) ** 2
-                              + (ball[B_VY] + 0.5 * ay * dt) ** 2
-                              + (ball[B_VZ] + 0.5 * az * dt) ** 2)
-        ball_pe = -mb * (prm[P_GX] * ball[B_X] + prm[P_GY] * ball[B_Y]
-                         + prm[P_GZ] * ball[B_Z])
-        ball[B_VX] += (fbx / mb + prm[P_GX]) * dt
-        ball[B_VY] += (fby / mb + prm[P_GY]) * dt
-        ball[B_VZ] += (fbz / mb + prm[P_GZ]) * dt
-        ddx = ball[B_VX] * dt
-        ddy = ball[B_VY] * dt
-        ddz = ball[B_VZ] * dt
-        ball[B_X] += ddx
-        ball[B_Y] += ddy
-        ball[B_Z] += ddz
-        ball[B_WORK] -= (fbx * ddx + fby * ddy + fbz * ddz)
-    ball[B_FX] = fbx
-    ball[B_FY] = fby
-    ball[B_FZ] = fbz
+    ball_ke, ball_pe = ball_step(mode, ball, prm, fbx, fby, fbz, dyb)
     skin = prm[P_SKIN]
     if d2 > 0.25 * skin * skin:
         istate[IS_REBUILD] = 1
@@ -503,30 +466,10 @@ def _phase_c(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
     if not (ke < prm[P_KE_LIMIT]):
         return ST_BLOWUP, nrec
     if k % rec_every == 0:
-        row = rec[nrec]
-        row[0] = k
-        row[1] = k * dt
-        row[2] = sums[R_ROD_F]
-        row[3] = fbx
-        row[4] = fby
-        row[5] = fbz
-        row[6] = ball[B_Y]
-        row[7] = ball[B_VY]
-        row[8] = nb - istate[IS_BROKEN]
-        row[9] = dense[H_KE]
-        row[10] = dense[H_KROT]
-        row[11] = dense[H_BOND_E]
-        row[19] = dense[H_BOND_E] + dense[H_BEND]
-        row[20] = sums[R_TOP_F]
-        row[21] = W.wall_d[0]
-        row[22] = W.wall_d[1]
-        row[12] = dense[H_CONT_E]
-        row[13] = sums[R_ROD_E]
-        row[14] = sums[R_BALL_E]
-        row[15] = dense[H_PE] + ball_pe
-        row[16] = ball[B_WORK]
-        row[17] = ball_ke
-        row[18] = dense[H_TOUCH]
+        write_record(rec[nrec], k, dt, ball, W.wall_d, sums[R_ROD_F], sums[R_TOP_F],
+                     sums[R_ROD_E], sums[R_BALL_E], nb - istate[IS_BROKEN], dense[H_KE],
+                     dense[H_KROT], dense[H_BOND_E], dense[H_BOND_E] + dense[H_BEND],
+                     dense[H_CONT_E], dense[H_TOUCH], dense[H_PE] + ball_pe, ball_ke)
         nrec += 1
     return ST_DONE, nrec
 

@@ -68,6 +68,73 @@ _CHUNK = 2048
 
 
 @njit(cache=True)
+def ball_step(mode, ball, prm, fbx, fby, fbz, dyb):
+    """The ball's part of a step, once the force (fbx, fby, fbz) of the specimen on it is
+    known: the work of a kinematic ball that moved by dyb, or the semi-implicit Euler step
+    of a free ball. Returns a free ball's kinetic energy (at mid-step, as the particles')
+    and gravity potential; zeros otherwise."""
+    dt = prm[P_DT]
+    ball_ke = 0.0
+    ball_pe = 0.0
+    if mode == BALL_KINEMATIC:
+        # work of the prescribed motion on the specimen (trapezoid in force)
+        ball[B_WORK] += -0.5 * (ball[B_FY] + fby) * dyb
+    elif mode == BALL_DYNAMIC:
+        mb = prm[P_BALL_M]
+        ax = fbx / mb + prm[P_GX]
+        ay = fby / mb + prm[P_GY]
+        az = fbz / mb + prm[P_GZ]
+        ball_ke = 0.5 * mb * ((ball[B_VX] + 0.5 * ax * dt) ** 2
+                              + (ball[B_VY] + 0.5 * ay * dt) ** 2
+                              + (ball[B_VZ] + 0.5 * az * dt) ** 2)
+        ball_pe = -mb * (prm[P_GX] * ball[B_X] + prm[P_GY] * ball[B_Y]
+                         + prm[P_GZ] * ball[B_Z])
+        ball[B_VX] += (fbx / mb + prm[P_GX]) * dt
+        ball[B_VY] += (fby / mb + prm[P_GY]) * dt
+        ball[B_VZ] += (fbz / mb + prm[P_GZ]) * dt
+        ddx = ball[B_VX] * dt
+        ddy = ball[B_VY] * dt
+        ddz = ball[B_VZ] * dt
+        ball[B_X] += ddx
+        ball[B_Y] += ddy
+        ball[B_Z] += ddz
+        ball[B_WORK] -= (fbx * ddx + fby * ddy + fbz * ddz)
+    ball[B_FX] = fbx
+    ball[B_FY] = fby
+    ball[B_FZ] = fbz
+    return ball_ke, ball_pe
+
+
+@njit(cache=True)
+def write_record(row, k, dt, ball, wall_d, rod_f, top_f, rod_e, ball_e, intact, ke, krot,
+                 bond_e, bond_elastic_e, contact_e, touching, pe, ball_ke):
+    """One row of the recorded series, in the order of state.CHANNELS."""
+    row[0] = k
+    row[1] = k * dt
+    row[2] = rod_f
+    row[3] = ball[B_FX]
+    row[4] = ball[B_FY]
+    row[5] = ball[B_FZ]
+    row[6] = ball[B_Y]
+    row[7] = ball[B_VY]
+    row[8] = intact
+    row[9] = ke
+    row[10] = krot
+    row[11] = bond_e
+    row[12] = contact_e
+    row[13] = rod_e
+    row[14] = ball_e
+    row[15] = pe
+    row[16] = ball[B_WORK]
+    row[17] = ball_ke
+    row[18] = touching
+    row[19] = bond_elastic_e
+    row[20] = top_f
+    row[21] = wall_d[0]
+    row[22] = wall_d[1]
+
+
+@njit(cache=True)
 def kinematic_ball_step(k, ramp_steps, v0, dt):
     """Ball displacement (downward, mm) at the start of step k: f(k) v0 dt, f = min(k/ramp, 1)."""
     f = 1.0 if ramp_steps <= 0 else min(k / ramp_steps, 1.0)
@@ -348,57 +415,13 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
         update_particles(P, B, C, W, ball, prm, iprm, scratch)
         sums = chunked_column_sums(scratch, S_DISP2)
         fbx, fby, fbz = sums[S_BFX], sums[S_BFY], sums[S_BFZ]
-        ball_ke = 0.0
-        ball_pe = 0.0
-        if mode == BALL_KINEMATIC:
-            # work of the prescribed motion on the specimen (trapezoid in force)
-            ball[B_WORK] += -0.5 * (ball[B_FY] + fby) * dyb
-        elif mode == BALL_DYNAMIC:
-            mb = prm[P_BALL_M]
-            ax = fbx / mb + prm[P_GX]
-            ay = fby / mb + prm[P_GY]
-            az = fbz / mb + prm[P_GZ]
-            ball_ke = 0.5 * mb * ((ball[B_VX] + 0.5 * ax * dt) ** 2
-                                  + (ball[B_VY] + 0.5 * ay * dt) ** 2
-                                  + (ball[B_VZ] + 0.5 * az * dt) ** 2)
-            ball_pe = -mb * (prm[P_GX] * ball[B_X] + prm[P_GY] * ball[B_Y]
-                             + prm[P_GZ] * ball[B_Z])
-            ball[B_VX] += (fbx / mb + prm[P_GX]) * dt
-            ball[B_VY] += (fby / mb + prm[P_GY]) * dt
-            ball[B_VZ] += (fbz / mb + prm[P_GZ]) * dt
-            ddx = ball[B_VX] * dt
-            ddy = ball[B_VY] * dt
-            ddz = ball[B_VZ] * dt
-            ball[B_X] += ddx
-            ball[B_Y] += ddy
-            ball[B_Z] += ddz
-            ball[B_WORK] -= (fbx * ddx + fby * ddy + fbz * ddz)
-        ball[B_FX] = fbx
-        ball[B_FY] = fby
-        ball[B_FZ] = fbz
+        ball_ke, ball_pe = ball_step(mode, ball, prm, fbx, fby, fbz, dyb)
         if sums[S_DISP2] > half_skin2:
             istate[IS_REBUILD] = 1
         ke = sums[S_KE] + sums[S_KROT]
         if not (ke < prm[P_KE_LIMIT]):  # NaN or exploding
             return ST_BLOWUP, s + 1, nrec, C
         if k % rec_every == 0:
-            row = rec[nrec]
-            row[0] = k
-            row[1] = k * dt
-            row[2] = sums[S_ROD_F]
-            row[3] = fbx
-            row[4] = fby
-            row[5] = fbz
-            row[6] = ball[B_Y]
-            row[7] = ball[B_VY]
-            row[8] = nb - istate[IS_BROKEN]
-            row[9] = sums[S_KE]
-            row[10] = sums[S_KROT]
-            row[11] = chunked_sum(B.energy)
-            row[19] = row[11] + chunked_sum(B.bend)
-            row[20] = sums[S_TOP_F]
-            row[21] = W.wall_d[0]
-            row[22] = W.wall_d[1]
             ce = 0.0
             nt = 0
             if use_contacts:
@@ -406,13 +429,11 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
                 for p in range(len(C.i)):
                     if C.energy[p] > 0.0:
                         nt += 1
-            row[12] = ce
-            row[13] = sums[S_ROD_E]
-            row[14] = sums[S_BALL_E]
-            row[15] = sums[S_PE] + ball_pe
-            row[16] = ball[B_WORK]
-            row[17] = ball_ke
-            row[18] = nt
+            bond_e = chunked_sum(B.energy)
+            write_record(rec[nrec], k, dt, ball, W.wall_d, sums[S_ROD_F], sums[S_TOP_F],
+                         sums[S_ROD_E], sums[S_BALL_E], nb - istate[IS_BROKEN], sums[S_KE],
+                         sums[S_KROT], bond_e, bond_e + chunked_sum(B.bend), ce, nt,
+                         sums[S_PE] + ball_pe, ball_ke)
             nrec += 1
             if nrec == rec.shape[0]:
                 return ST_BUFFER_FULL, s + 1, nrec, C
