@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import DIMENSIONS, FIELDS, config_hash, load_raw, resolve, set_dotted
-from ..config.loader import _yaml_load
+from ..config.loader import read_mapping
 from ..config.schema import PATH_KEYS
 from ..errors import ConfigError
 
@@ -177,30 +177,9 @@ def load_campaign(source, *, output=None, overrides=()) -> Campaign:
     """Read and validate a campaign (a YAML file path or a mapping). `output` replaces
     the file's output folder; `overrides` ("key=value" strings or (key, value) pairs) are
     added to its `set:` block. Raises a one-line ConfigError naming the key."""
-    if isinstance(source, Mapping):
-        data, folder, name = copy.deepcopy(dict(source)), Path.cwd(), "<campaign>"
-        default_name = "campaign"
-    elif isinstance(source, (str, os.PathLike)):
-        path = Path(os.path.expanduser(os.fspath(source)))
-        name = os.fspath(source)
-        if path.is_dir():
-            raise ConfigError(f"{name}: is a folder, not a campaign file")
-        if not path.is_file():
-            raise ConfigError(f"campaign file not found: {name}")
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as e:
-            raise ConfigError(f"{name}: cannot read the campaign file ({e})") from None
-        data = _yaml_load(text, name)
-        if data is None:
-            data = {}
-        if not isinstance(data, dict):
-            raise ConfigError(f"{name}: expected a mapping (name:, base:, grid:, ...) at the "
-                              f"top level, got a {_kind(data)}")
-        folder = path.resolve().parent
-        default_name = path.stem
-    else:
-        raise ConfigError(f"campaign: expected a file path or a mapping, got a {_kind(source)}")
+    data, folder, name = read_mapping(source, "campaign", "name:, base:, grid:, ...")
+    default_name = (Path(os.fspath(source)).stem if not isinstance(source, Mapping)
+                    else "campaign")
     pre = f"{name}: "
     raw = copy.deepcopy(data)
 

@@ -102,35 +102,43 @@ def _absolutize_paths(data: dict, folder: Path) -> None:
             node[parts[-1]] = _absolute(node[parts[-1]], folder)
 
 
+def read_mapping(source, kind: str, sections: str) -> tuple[dict, Path, str]:
+    """A YAML file (path) or a mapping, as (a copy of the mapping, the folder relative paths
+    are taken from, the name for messages). `kind` ("config", "campaign") and `sections`
+    (what the top level holds) word the one-line errors."""
+    if isinstance(source, Mapping):
+        return copy.deepcopy(dict(source)), Path.cwd(), f"<{kind}>"
+    if not isinstance(source, (str, os.PathLike)):
+        raise ConfigError(f"{kind}: expected a file path or a mapping, got a {_kind(source)}")
+    path = Path(os.path.expanduser(os.fspath(source)))
+    name = os.fspath(source)
+    if path.is_dir():
+        raise ConfigError(f"{name}: is a folder, not a {kind} file")
+    if not path.is_file():
+        raise ConfigError(f"{kind} file not found: {name}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{name}: cannot read the {kind} file ({e.__class__.__name__}: "
+                          f"{e})") from None
+    data = _yaml_load(text, name)
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{name}: expected a mapping ({sections}) at the top level, got a "
+                          f"{_kind(data)}")
+    return data, path.resolve().parent, name
+
+
 def load_raw(source, _chain: tuple = ()) -> dict:
     """The configuration as written: a YAML file (path) or a dict, without defaults or unit
     conversion. Relative paths in it (specimen.mesh, specimen.from_geo) are made absolute
     relative to the file's folder (the working directory for a dict). A top-level
     `base: other.yaml` is loaded first and this config is deep-merged over it."""
-    if isinstance(source, Mapping):
-        data, folder, name = copy.deepcopy(dict(source)), Path.cwd(), "<config>"
-    elif isinstance(source, (str, os.PathLike)):
+    data, folder, name = read_mapping(source, "config", "specimen:, material:, ...")
+    if not isinstance(source, Mapping):
         path = Path(os.path.expanduser(os.fspath(source)))
-        name = os.fspath(source)
-        if path.is_dir():
-            raise ConfigError(f"{name}: is a folder, not a config file")
-        if not path.is_file():
-            raise ConfigError(f"config file not found: {name}")
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as e:
-            raise ConfigError(f"{name}: cannot read the config file ({e.__class__.__name__}: "
-                              f"{e})") from None
-        data = _yaml_load(text, name)
-        if data is None:
-            data = {}
-        if not isinstance(data, dict):
-            raise ConfigError(f"{name}: expected a mapping of sections (specimen:, material:, "
-                              f"...) at the top level, got a {_kind(data)}")
-        folder = path.resolve().parent
         _chain = _chain + (str(path.resolve()),)
-    else:
-        raise ConfigError(f"config: expected a file path or a mapping, got a {_kind(source)}")
     _absolutize_paths(data, folder)
     base = data.pop("base", None)
     if base is not None:
