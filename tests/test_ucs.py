@@ -104,3 +104,16 @@ def test_ucs_needs_a_vertical_cylinder(tmp_path):
                                                          "length": "20 mm"}})
     with pytest.raises(ConfigError, match="specimen.axis"):
         run_job(cfg, tmp_path)
+
+
+def test_fig3_2_plot_of_a_real_run(quick_ucs, tmp_path):
+    from silcsim.calibration.fit import plot_stress_strain
+
+    row, ss = quick_ucs
+    path = tmp_path / "stress_strain.parquet"
+    ss.to_parquet(path)
+    files = plot_stress_strain({"ucs": (row, path)}, tmp_path / "fig")
+    assert files["stress_strain_png"].stat().st_size > 10_000
+    back = pd.read_csv(files["stress_strain_csv"])
+    assert len(back) == len(ss)
+    assert back["stress_MPa"].max() == pytest.approx(row["ucs_MPa"])

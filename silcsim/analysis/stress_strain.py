@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def _window(stress, lo, hi):
+def fit_window(stress, lo, hi):
     """Samples of the rising branch (before the peak) whose stress lies in [lo, hi] x peak."""
     s = np.asarray(stress, dtype=float)
     if len(s) < 3 or not np.any(np.isfinite(s)):
@@ -26,13 +26,13 @@ def _slope(x, y):
 
 def youngs_modulus(axial_strain, stress, lo=0.1, hi=0.5) -> float:
     """Slope of stress vs axial strain over the linear part of the rising branch (MPa)."""
-    w = _window(stress, lo, hi)
+    w = fit_window(stress, lo, hi)
     return _slope(np.asarray(axial_strain)[w], np.asarray(stress)[w])
 
 
 def poisson_ratio(axial_strain, diametral_strain, stress, lo=0.1, hi=0.5) -> float:
     """-(diametral slope)/(axial slope) over the same window: -d(eps_d)/d(eps_a)."""
-    w = _window(stress, lo, hi)
+    w = fit_window(stress, lo, hi)
     return -_slope(np.asarray(axial_strain)[w], np.asarray(diametral_strain)[w])
 
 

@@ -27,6 +27,7 @@ row of the experiment.
 """
 from __future__ import annotations
 
+import json
 import math
 import warnings
 from pathlib import Path
@@ -37,7 +38,8 @@ from ..errors import SilcsimError
 from .model import RELATIONS, THESIS, Calibration, Relation
 
 __all__ = ["fit_calibration", "fit_relation", "calibration_points", "comparison_table",
-           "format_comparison", "plot_calibration", "MIN_POINTS"]
+           "format_comparison", "plot_calibration", "plot_stress_strain", "representative_runs",
+           "MIN_POINTS"]
 
 #: a relation needs at least this many distinct (x, x2) points (2 constants + 1 for SEs)
 MIN_POINTS = 3
@@ -324,3 +326,93 @@ def plot_calibration(df, cal: Calibration, out_dir, *, pairs: bool = True,
     pts.to_csv(pcsv, index=False)
     curves.to_csv(ccsv, index=False)
     return {"png": png, "points_csv": pcsv, "curves_csv": ccsv}
+
+
+def representative_runs(results_dirs) -> dict:
+    """{experiment: (summary row, stress_strain.parquet path)} for ucs and tension: the
+    run at the Table 3.1 default parameters when a campaign has one, else the first."""
+    import pandas as pd
+
+    from ..campaign.expand import read_manifest
+    from ..campaign.store import read_summaries
+
+    best: dict = {}
+    for d in results_dirs:
+        df = read_summaries(d)
+        if not len(df) or _EXPERIMENT not in df.columns:
+            continue
+        dirs = dict(zip(*read_manifest(d)[["job_id", "out_dir"]].to_numpy().T))
+        for _, row in df.iterrows():
+            kind = str(row[_EXPERIMENT])
+            path = Path(dirs.get(row["job_id"], "")) / "stress_strain.parquet"
+            if kind not in ("ucs", "tension") or not path.is_file():
+                continue
+            vals = pd.to_numeric(row[list(_DEFAULTS_T31)], errors="coerce").to_numpy(float)
+            dist = float(np.abs(vals / np.array(list(_DEFAULTS_T31.values())) - 1).sum())
+            if kind not in best or dist < best[kind][0]:
+                best[kind] = (dist, row, path)
+    return {k: (v[1], v[2]) for k, v in best.items()}
+
+
+def plot_stress_strain(runs: dict, out_dir, *, name: str = "fig3_2") -> dict:
+    """A thesis Fig 3.2-style figure per test in `runs` (see representative_runs): axial
+    stress vs axial strain and vs diametral strain, with the fitted Young's modulus line,
+    Poisson's ratio and the peak. Writes <name>.png and <name>.csv (the plotted series)."""
+    import pandas as pd
+
+    from ..analysis.stress_strain import fit_window
+
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise SilcsimError("plot: needs matplotlib (pip install 'silcsim[report]')") \
+            from None
+    kinds = [k for k in ("ucs", "tension") if k in runs]
+    if not kinds:
+        raise SilcsimError("plot: no UCS or tension run with a stress-strain series")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(1, len(kinds), figsize=(5.6 * len(kinds), 4.2), squeeze=False)
+    tables = []
+    for ax, kind in zip(axes[0], kinds):
+        row, path = runs[kind]
+        ss = pd.read_parquet(path)
+        ea = ss["axial_strain_loading"].to_numpy() * 100.0
+        ed = ss["diametral_strain_loading"].to_numpy() * 100.0
+        st = ss["stress_MPa"].to_numpy()            # already positive in its loading sense
+        rng = row.get("config.analysis.stiffness_range", "[0.1, 0.5]")
+        lo, hi = json.loads(rng) if isinstance(rng, str) else rng    # stored as JSON text
+        w = fit_window(st, float(lo), float(hi))
+        ym, nu = float(row["youngs_modulus_MPa"]), float(row["poisson_ratio"])
+        ax.plot(ea, st, "-", color="C0", lw=1.4, label="axial strain")
+        ax.plot(ed, st, "-", color="C2", lw=1.4, label="diametral strain")
+        if len(w) > 1:
+            e_line = np.array([0.0, ea[w].max() * 1.3])
+            s0 = float(np.mean(st[w]) - ym * np.mean(ea[w]) / 100.0)
+            ax.plot(e_line, s0 + ym * e_line / 100.0, "--", color="k", lw=1.0,
+                    label=f"Y = {ym / 1000:.3g} GPa, nu = {nu:.3f}")
+        k = int(np.nanargmax(st))
+        label = "UCS" if kind == "ucs" else "UTS"
+        ax.plot([ea[k]], [st[k]], "o", color="C3",
+                label=f"{label} = {st[k]:.4g} MPa" + ("" if row.get("peak_reached", True)
+                                                     else " (not failed)"))
+        ax.axvline(0.0, color="0.6", lw=0.6)
+        ax.set_xlabel("strain [%] (in the loading sense; diametral < 0)")
+        ax.set_ylabel("axial stress [MPa]")
+        what = "uniaxial compression" if kind == "ucs" else "direct tension"
+        ax.set_title(f"{what}: Yb {row['config.material.youngs_modulus'] / 1000:.3g} GPa, "
+                     f"nu_b {row['config.material.poisson_ratio']:.3g}, "
+                     f"Cb {row['config.material.cohesion']:.4g} MPa", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+        tables.append(pd.DataFrame({"experiment": kind, "job_id": row["job_id"],
+                                    "axial_strain_pct": ea, "diametral_strain_pct": ed,
+                                    "stress_MPa": st}))
+    fig.tight_layout()
+    png, csv = out / f"{name}.png", out / f"{name}.csv"
+    fig.savefig(png, dpi=150)
+    plt.close(fig)
+    pd.concat(tables, ignore_index=True).to_csv(csv, index=False)
+    return {"stress_strain_png": png, "stress_strain_csv": csv}

@@ -28,7 +28,8 @@ def calibrate():
 @click.option("--out", "out", type=click.Path(dir_okay=False), default="calibration.yaml",
               show_default=True, help="write the fitted K values to this calibration file")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False), default=None,
-              help="write the Fig 3.11-style plot (PNG + CSV) into this folder")
+              help="write the Fig 3.11-style plot of the fit and a Fig 3.2-style stress-strain "
+                   "plot of the default-parameter runs (PNG + CSV) into this folder")
 @click.option("--all-rows", is_flag=True,
               help="fit every run of an experiment, not only the sweep of the relation's "
                    "own parameter pair")
@@ -45,6 +46,8 @@ def fit(results, out, plot_dir, all_rows, unweighted, as_json):
         fit_calibration,
         format_comparison,
         plot_calibration,
+        plot_stress_strain,
+        representative_runs,
     )
     from ..campaign.store import read_summaries
 
@@ -64,7 +67,14 @@ def fit(results, out, plot_dir, all_rows, unweighted, as_json):
     cal = fit_calibration(df, pairs=not all_rows, source=source,
                           weighting="none" if unweighted else "relative")
     path = cal.save(out)
-    files = plot_calibration(df, cal, plot_dir, pairs=not all_rows) if plot_dir else {}
+    files = {}
+    if plot_dir:
+        files = plot_calibration(df, cal, plot_dir, pairs=not all_rows)
+        runs = representative_runs(results)
+        if runs:
+            files.update(plot_stress_strain(runs, plot_dir))
+        else:
+            click.echo("no stress-strain series in the results: Fig 3.2 plot skipped")
     if as_json:
         t = comparison_table(cal)
         click.echo(json.dumps({"calibration": str(path), "source": source,
