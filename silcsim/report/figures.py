@@ -963,12 +963,12 @@ def fig_single(study: Study, w: _Writer):
           "Force, % broken bonds and energies against time", cap)
 
 
-def fig_resolution(study: Study, w: _Writer):
-    key = _first(study, RESOLUTION_KEYS)
+def _measures_vs_key(study: Study, w: _Writer, key: str, figs, xlabel: str, against: str,
+                     caption_tail: str, y_from_zero: bool = False):
+    """The fracture-force and stiffness figures of one swept key: each run (dots) and the
+    mean ± SD per value, one line per value of the other swept keys."""
     others = series_keys(study, key)
-    for measure, num, name, what in (
-            (FORCE, "5.2", "fig5.2_fracture_force_vs_resolution", "fracture force"),
-            (STIFF, "5.4", "fig5.4_stiffness_vs_resolution", "elastic stiffness")):
+    for measure, (num, name, what) in zip((FORCE, STIFF), figs):
         fig, ax = _figure()
         ax = ax[0, 0]
         data = _vs_key(study, key, measure, ax, series_by=others)
@@ -976,11 +976,23 @@ def fig_resolution(study: Study, w: _Writer):
             w.skipped.append(f"Fig. {num}: no finite {measure} values")
             continue
         _zero_left(ax, data)
-        ax.set_xlabel("Model resolution $R_{max}/L$ (-; smaller = more spheres)")
-        _title(fig, f"Variation of {what} with model resolution")
-        w.add(fig, data, name, f"Fig. {num}", f"{what.capitalize()} against $R_{{max}}/L$",
-              f"{what.capitalize()} of every specimen (dots) and mean ± SD per resolution; "
-              "a smaller $R_{max}/L$ means more, smaller spheres.")
+        if y_from_zero:
+            ax.set_ylim(bottom=0)
+        if xlabel:
+            ax.set_xlabel(xlabel)
+        _title(fig, f"Variation of {what} with {against}")
+        w.add(fig, data, name, f"Fig. {num}", f"{what.capitalize()} against {against}",
+              f"{what.capitalize()} of every specimen (dots) and mean ± SD {caption_tail}")
+    return others
+
+
+def fig_resolution(study: Study, w: _Writer):
+    key = _first(study, RESOLUTION_KEYS)
+    others = _measures_vs_key(
+        study, w, key, (("5.2", "fig5.2_fracture_force_vs_resolution", "fracture force"),
+                        ("5.4", "fig5.4_stiffness_vs_resolution", "elastic stiffness")),
+        "Model resolution $R_{max}/L$ (-; smaller = more spheres)", "model resolution",
+        "per resolution; a smaller $R_{max}/L$ means more, smaller spheres.")
     _energy_cdf(study, w, "5.3", "fig5.3_energy_cdf_by_resolution",
                 "Cumulative specific fracture energy per model resolution",
                 keys=[key] + others)
@@ -1010,21 +1022,10 @@ def _energy_cdf(study, w, num, name, title, keys=None, groups=None):
 
 def fig_size(study: Study, w: _Writer):
     key = _first(study, SIZE_KEYS)
-    others = series_keys(study, key)
-    for measure, num, name, what in (
-            (FORCE, "5.5", "fig5.5_fracture_force_vs_size", "fracture force"),
-            (STIFF, "5.6", "fig5.6_stiffness_vs_size", "elastic stiffness")):
-        fig, ax = _figure()
-        ax = ax[0, 0]
-        data = _vs_key(study, key, measure, ax, series_by=others)
-        if data.empty:
-            w.skipped.append(f"Fig. {num}: no finite {measure} values")
-            continue
-        _zero_left(ax, data)
-        ax.set_ylim(bottom=0)
-        _title(fig, f"Variation of {what} with specimen size")
-        w.add(fig, data, name, f"Fig. {num}", f"{what.capitalize()} against specimen size",
-              f"{what.capitalize()} of every specimen (dots) and mean ± SD per size.")
+    others = _measures_vs_key(
+        study, w, key, (("5.5", "fig5.5_fracture_force_vs_size", "fracture force"),
+                        ("5.6", "fig5.6_stiffness_vs_size", "elastic stiffness")),
+        "", "specimen size", "per size.", y_from_zero=True)
     _energy_cdf(study, w, "5.7", "fig5.7_energy_cdf_by_size",
                 "Cumulative specific fracture energy per specimen size", keys=[key] + others)
 
