@@ -54,15 +54,19 @@ def test_elastic_constants_from_a_synthetic_curve():
     assert peak_stress(s) == pytest.approx(Y * peak_at)
 
 
-@pytest.fixture(scope="module")
-def quick_ucs(tmp_path_factory):
-    cfg = load_config({
-        "experiment": "ucs",
+def quick_config(experiment: str, run: dict):
+    """A coarse (1,357-sphere), fast-platen test of the 10 x 20 mm cylinder."""
+    return load_config({
+        "experiment": experiment,
         "specimen": {"shape": "cylinder", "diameter": "10 mm", "length": "20 mm", "axis": "y",
                      "r_max": "1.25 mm", "seed": 2},
         "material": {"youngs_modulus": "20 GPa", "cohesion": "60 MPa"}, "gravity": 0,
-        "platens": {"speed": "2 m/s", "ramp_steps": 1000},
-        "run": {"duration": "0.3 ms"}})
+        "platens": {"speed": "2 m/s", "ramp_steps": 1000}, "run": run})
+
+
+@pytest.fixture(scope="module")
+def quick_ucs(tmp_path_factory):
+    cfg = quick_config("ucs", {"duration": "0.3 ms"})
     out = tmp_path_factory.mktemp("ucs")
     return run_job(cfg, out), pd.read_parquet(out / "stress_strain.parquet")
 
@@ -86,13 +90,7 @@ def test_quick_ucs_is_linear_then_peaks_then_drops(quick_ucs):
 
 
 def test_a_run_stopped_before_failure_reports_no_strength(tmp_path):
-    cfg = load_config({
-        "experiment": "tension",
-        "specimen": {"shape": "cylinder", "diameter": "10 mm", "length": "20 mm", "axis": "y",
-                     "r_max": "1.25 mm", "seed": 2},
-        "material": {"youngs_modulus": "20 GPa", "cohesion": "60 MPa"}, "gravity": 0,
-        "platens": {"speed": "2 m/s", "ramp_steps": 1000}, "run": {"max_steps": 1500}})
-    row = run_job(cfg, tmp_path)
+    row = run_job(quick_config("tension", {"max_steps": 1500}), tmp_path)
     assert row["stop_reason"] == "duration" and not row["peak_reached"]
     assert np.isnan(row["uts_MPa"]) and row["peak_stress_MPa"] > 0
     assert np.isfinite(row["youngs_modulus_MPa"])
