@@ -89,6 +89,15 @@ def test_quick_ucs_is_linear_then_peaks_then_drops(quick_ucs):
     assert ss.step.iloc[0] == 0 and ss.stress_MPa.iloc[0] == 0.0
 
 
+def test_failure_in_the_last_partial_check_block_still_counts(quick_ucs, tmp_path):
+    """The stop check runs every 1000 steps and once more at the last step."""
+    row0, _ = quick_ucs
+    assert row0["steps"] % 1000 == 0
+    row = run_job(quick_config("ucs", {"max_steps": row0["steps"] - 1}), tmp_path)
+    assert row["stop_reason"] == "failed" and row["peak_reached"]
+    assert row["ucs_MPa"] == pytest.approx(row0["ucs_MPa"])
+
+
 def test_a_run_stopped_before_failure_reports_no_strength(tmp_path):
     row = run_job(quick_config("tension", {"max_steps": 1500}), tmp_path)
     assert row["stop_reason"] == "duration" and not row["peak_reached"]

@@ -32,8 +32,8 @@ def main():
     ap.add_argument("out", type=Path)
     ap.add_argument("--r-max", type=float, default=1.25, help="Rmax [mm]")
     ap.add_argument("--experiment", default="ucs", choices=["ucs", "tension"])
-    ap.add_argument("--steps", type=int, default=None, help="steps (default: 1.3x the "
-                    "step at which the silcsim run of this case stopped, or 20000)")
+    ap.add_argument("--steps", type=int, default=20000, help="steps ESyS runs (enough to "
+                    "pass the peak: the UCS case of Rmax 1.25 peaks near 10,600)")
     a = ap.parse_args()
     base = load_campaign(ROOT / "campaigns" / "calibration-quick.yaml").base
     cfg = load_config(base, {"specimen.r_max": f"{a.r_max} mm", "experiment": a.experiment})
@@ -67,7 +67,7 @@ def main():
         "n_l25": int(len(l25)), "n_l75": int(len(l75)),
         "n_particles": spec.n_particles, "n_bonds": int(len(spec.bonds)),
         "area": math.pi * float(np.max(np.hypot(x[:, 0], x[:, 2]) + spec.radii)) ** 2,
-        "steps": a.steps or 20000, "record_every": 50,
+        "steps": a.steps, "record_every": 50,
         "config": {"specimen.r_max": f"{a.r_max} mm", "experiment": a.experiment},
     }
     (a.out / "ucs.json").write_text(json.dumps(info, indent=1))

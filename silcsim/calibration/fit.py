@@ -349,6 +349,7 @@ def representative_runs(results_dirs) -> dict:
                 continue
             vals = pd.to_numeric(row[list(_DEFAULTS_T31)], errors="coerce").to_numpy(float)
             dist = float(np.abs(vals / np.array(list(_DEFAULTS_T31.values())) - 1).sum())
+            dist = dist if math.isfinite(dist) else math.inf
             if kind not in best or dist < best[kind][0]:
                 best[kind] = (dist, row, path)
     return {k: (v[1], v[2]) for k, v in best.items()}
@@ -382,6 +383,9 @@ def plot_stress_strain(runs: dict, out_dir, *, name: str = "fig3_2") -> dict:
         ea = ss["axial_strain_loading"].to_numpy() * 100.0
         ed = ss["diametral_strain_loading"].to_numpy() * 100.0
         st = ss["stress_MPa"].to_numpy()            # already positive in its loading sense
+        if not np.isfinite(st).any():
+            ax.set_title(f"{kind}: no finite stress", fontsize=9)
+            continue
         rng = row.get("config.analysis.stiffness_range", "[0.1, 0.5]")
         lo, hi = json.loads(rng) if isinstance(rng, str) else rng    # stored as JSON text
         w = fit_window(st, float(lo), float(hi))
@@ -414,5 +418,5 @@ def plot_stress_strain(runs: dict, out_dir, *, name: str = "fig3_2") -> dict:
     png, csv = out / f"{name}.png", out / f"{name}.csv"
     fig.savefig(png, dpi=150)
     plt.close(fig)
-    pd.concat(tables, ignore_index=True).to_csv(csv, index=False)
+    (pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()).to_csv(csv, index=False)
     return {"stress_strain_png": png, "stress_strain_csv": csv}

@@ -74,7 +74,8 @@ def fit(results, out, plot_dir, all_rows, unweighted, as_json):
         if runs:
             files.update(plot_stress_strain(runs, plot_dir))
         else:
-            click.echo("no stress-strain series in the results: Fig 3.2 plot skipped")
+            click.echo("no stress-strain series in the results: Fig 3.2 plot skipped",
+                       err=True)
     if as_json:
         t = comparison_table(cal)
         click.echo(json.dumps({"calibration": str(path), "source": source,

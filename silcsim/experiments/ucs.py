@@ -30,6 +30,13 @@ SAMPLE_EVERY = 50          # steps between stress-strain samples
 CHECK_EVERY = 1000         # steps between stop checks
 
 
+def has_failed(stress, fraction: float) -> bool:
+    """The specimen has failed: the stress has fallen below `fraction` of an earlier peak."""
+    s = np.asarray(stress, dtype=float)
+    k = int(np.argmax(s))
+    return k < len(s) - 1 and s[-1] < fraction * s[k]
+
+
 def measurement_sets(x0: np.ndarray, r: np.ndarray, rmax: float):
     """Indices of the 25 % and 75 % height layers and the mid-height surface ring."""
     y = x0[:, 1]
@@ -92,17 +99,17 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
         ring_r = np.hypot(x[ring, 0], x[ring, 2]).mean()
         sim.run(min(SAMPLE_EVERY, max_steps - k))
         rec = sim.records()[-1]
-        assert int(rec[0]) == k, "record and gauge sample out of step"
+        if int(rec[0]) != k:
+            raise RuntimeError(f"record of step {int(rec[0])} paired with gauges of step {k}")
         fb, ft = rec[2], rec[20]
         rows.append((k, k * dt, (gauge - gauge0) / gauge0, (ring_r - ring_r0) / ring_r0,
                      sign * 0.5 * (fb + ft) / area, fb, ft, sim.n_bonds - int(rec[8]),
                      (rec[22] - rec[21]) / height))
-        if sim.step % CHECK_EVERY == 0 and sim.n_broken > 0:
-            s = np.array([row[4] for row in rows])
-            k = int(np.argmax(s))
-            if k < len(s) - 1 and s[-1] < run["stop_force_fraction"] * s[k]:
-                stop_reason = "failed"
-                break
+        last = sim.step >= max_steps
+        if (sim.step % CHECK_EVERY == 0 or last) and sim.n_broken > 0 \
+                and has_failed([row[4] for row in rows], run["stop_force_fraction"]):
+            stop_reason = "failed"
+            break
     ss = pd.DataFrame(rows, columns=["step", "time_ms", "axial_strain", "diametral_strain",
                                      "stress_MPa", "bottom_force_N", "top_force_N",
                                      "broken_bonds", "platen_strain"])
