@@ -474,6 +474,18 @@ def _phase_c(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
     return ST_DONE, nrec
 
 
+def _state_sends(P, ids, dest) -> dict:
+    """{rank: rows of (id, packed state)} for the particles `ids` going to ranks `dest`."""
+    sends = {}
+    for d in np.unique(dest):
+        sel = ids[dest == d]
+        buf = np.empty((len(sel), GHOST_W + 1))
+        buf[:, 0] = sel
+        _pack_state(sel, P.x, P.v, P.q, P.w, buf[:, 1:])
+        sends[int(d)] = buf
+    return sends
+
+
 # --- the distributed simulation ---------------------------------------------------------------
 class ParallelSimulation(Simulation):
     """A Simulation whose particles are shared out over the ranks of an MPI communicator.
@@ -671,14 +683,7 @@ class ParallelSimulation(Simulation):
         new = self._box(self.owned)
         mv = new != me
         mig, dst = self.owned[mv], new[mv]
-        sends = {}
-        for d in np.unique(dst):
-            ids = mig[dst == d]
-            buf = np.empty((len(ids), GHOST_W + 1))
-            buf[:, 0] = ids
-            _pack_state(ids, P.x, P.v, P.q, P.w, buf[:, 1:])
-            sends[int(d)] = buf
-        got = self._exchange(sends, GHOST_W + 1, tag=_TAG_X)
+        got = self._exchange(_state_sends(P, mig, dst), GHOST_W + 1, tag=_TAG_X)
         for s, buf in got.items():
             ids = buf[:, 0].astype(np.int64)
             _unpack_state(ids, P.x, P.v, P.q, P.w, np.ascontiguousarray(buf[:, 1:]))
@@ -695,14 +700,7 @@ class ParallelSimulation(Simulation):
             # 2. halo: every owner sends its particles within 2 Rmax + skin of another box
             dest, who = _halo_targets(P.x, self.owned, self.axes, self._cuts, self._cptr,
                                       self.counts, self.halo, me)
-            sends = {}
-            for d in np.unique(dest):
-                ids = who[dest == d]
-                buf = np.empty((len(ids), GHOST_W + 1))
-                buf[:, 0] = ids
-                _pack_state(ids, P.x, P.v, P.q, P.w, buf[:, 1:])
-                sends[int(d)] = buf
-            got = self._exchange(sends, GHOST_W + 1, tag=_TAG_X)
+            got = self._exchange(_state_sends(P, who, dest), GHOST_W + 1, tag=_TAG_X)
             halo = [self.owned]
             for s, buf in got.items():
                 ids = buf[:, 0].astype(np.int64)

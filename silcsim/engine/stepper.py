@@ -134,6 +134,31 @@ def write_record(row, k, dt, ball, wall_d, rod_f, top_f, rod_e, ball_e, intact, 
     row[22] = wall_d[1]
 
 
+@njit(cache=True, inline="always")
+def gather_pair_loads(i, ptr, idx, side, F, M, fx, fy, fz, mx, my, mz):
+    """Add the forces and moments of particle i's pairs (bonds or contacts, through the
+    CSR ptr/idx/side) to the running sums, in CSR order: the same order on every thread
+    count and rank. A pair's force acts +F on its first particle, -F on its second; M
+    holds the moment on each (columns 0-2 and 3-5)."""
+    for s in range(ptr[i], ptr[i + 1]):
+        b = idx[s]
+        if side[s] == 0:
+            fx += F[b, 0]
+            fy += F[b, 1]
+            fz += F[b, 2]
+            mx += M[b, 0]
+            my += M[b, 1]
+            mz += M[b, 2]
+        else:
+            fx -= F[b, 0]
+            fy -= F[b, 1]
+            fz -= F[b, 2]
+            mx += M[b, 3]
+            my += M[b, 4]
+            mz += M[b, 5]
+    return fx, fy, fz, mx, my, mz
+
+
 @njit(cache=True)
 def kinematic_ball_step(k, ramp_steps, v0, dt):
     """Ball displacement (downward, mm) at the start of step k: f(k) v0 dt, f = min(k/ramp, 1)."""
@@ -174,39 +199,11 @@ def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, 
     mx = 0.0
     my = 0.0
     mz = 0.0
-    for s in range(B.ptr[i], B.ptr[i + 1]):
-        b = B.idx[s]
-        if B.side[s] == 0:
-            fx += B.F[b, 0]
-            fy += B.F[b, 1]
-            fz += B.F[b, 2]
-            mx += B.M[b, 0]
-            my += B.M[b, 1]
-            mz += B.M[b, 2]
-        else:
-            fx -= B.F[b, 0]
-            fy -= B.F[b, 1]
-            fz -= B.F[b, 2]
-            mx += B.M[b, 3]
-            my += B.M[b, 4]
-            mz += B.M[b, 5]
+    fx, fy, fz, mx, my, mz = gather_pair_loads(i, B.ptr, B.idx, B.side, B.F, B.M,
+                                               fx, fy, fz, mx, my, mz)
     if use_contacts:
-        for s in range(C.ptr[i], C.ptr[i + 1]):
-            p = C.idx[s]
-            if C.side[s] == 0:
-                fx += C.F[p, 0]
-                fy += C.F[p, 1]
-                fz += C.F[p, 2]
-                mx += C.M[p, 0]
-                my += C.M[p, 1]
-                mz += C.M[p, 2]
-            else:
-                fx -= C.F[p, 0]
-                fy -= C.F[p, 1]
-                fz -= C.F[p, 2]
-                mx += C.M[p, 3]
-                my += C.M[p, 4]
-                mz += C.M[p, 5]
+        fx, fy, fz, mx, my, mz = gather_pair_loads(i, C.ptr, C.idx, C.side, C.F, C.M,
+                                                   fx, fy, fz, mx, my, mz)
     fr, er = rod_force(x[i, 1], P.x0[i, 1], P.r[i], W.rod_k[i], W.rod_bonded[i] != 0,
                        rod_contact, d_bottom)
     fy += fr
