@@ -27,7 +27,6 @@ row of the experiment.
 """
 from __future__ import annotations
 
-import json
 import math
 import warnings
 from pathlib import Path
@@ -362,6 +361,7 @@ def plot_stress_strain(runs: dict, out_dir, *, name: str = "fig3_2") -> dict:
     import pandas as pd
 
     from ..analysis.stress_strain import fit_window
+    from ..config import flat_list
 
     try:
         import matplotlib
@@ -386,9 +386,8 @@ def plot_stress_strain(runs: dict, out_dir, *, name: str = "fig3_2") -> dict:
         if not np.isfinite(st).any():
             ax.set_title(f"{kind}: no finite stress", fontsize=9)
             continue
-        rng = row.get("config.analysis.stiffness_range", "[0.1, 0.5]")
-        lo, hi = json.loads(rng) if isinstance(rng, str) else rng    # stored as JSON text
-        w = fit_window(st, float(lo), float(hi))
+        lo, hi = map(float, flat_list(row.get("config.analysis.stiffness_range"), [0.1, 0.5]))
+        w = fit_window(st, lo, hi)
         ym, nu = float(row["youngs_modulus_MPa"]), float(row["poisson_ratio"])
         ax.plot(ea, st, "-", color="C0", lw=1.4, label="axial strain")
         ax.plot(ed, st, "-", color="C2", lw=1.4, label="diametral strain")

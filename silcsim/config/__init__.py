@@ -12,6 +12,7 @@ from .loader import (
                      config_hash,
                      deep_merge,
                      dump_yaml,
+                     flat_list,
                      flatten,
                      load_config,
                      load_raw,
@@ -25,5 +26,5 @@ from .units import DIMENSIONS, parse_quantity
 __all__ = [
     "DEFAULTS", "SCHEMA", "FIELDS", "SECTIONS", "Field", "DIMENSIONS",
     "parse_quantity", "load_raw", "set_dotted", "parse_override", "resolve", "load_config",
-    "flatten", "config_hash", "dump_yaml", "deep_merge", "schema_markdown",
+    "flatten", "flat_list", "config_hash", "dump_yaml", "deep_merge", "schema_markdown",
 ]

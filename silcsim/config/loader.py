@@ -570,6 +570,18 @@ def flatten(cfg: Mapping, sep: str = ".") -> dict:
     return out
 
 
+def flat_list(value, default: list) -> list:
+    """A list-valued column written by `flatten` (JSON text) back as a list; `default`
+    when it is missing or unreadable."""
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    try:
+        back = json.loads(str(value))
+    except (TypeError, ValueError):
+        return list(default)
+    return back if isinstance(back, list) and len(back) == len(default) else list(default)
+
+
 def _plain(v):
     if hasattr(v, "item") and not isinstance(v, (list, dict, str)):  # numpy scalar
         return v.item()

@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..config import flat_list
 from .aggregate import ENERGY_MEASURE, Study
 
 __all__ = ["make_figures", "select_studies", "read_experiments", "FigureInfo",
@@ -832,12 +833,7 @@ def fig_single(study: Study, w: _Writer):
         ic = min(max(ic, 0), len(t) - 1)
         y = ts["ball_y_mm"].to_numpy(float)
         delta = np.where(np.arange(len(t)) >= ic, y[ic] - y, np.nan)
-        lo, hi = 0.1, 0.5
-        try:
-            rng = json.loads(str(row.get("config.analysis.stiffness_range", "[0.1, 0.5]")))
-            lo, hi = float(rng[0]), float(rng[1])
-        except (ValueError, TypeError, IndexError):
-            pass
+        lo, hi = map(float, flat_list(row.get("config.analysis.stiffness_range"), [0.1, 0.5]))
         fp = filt[ip]
         seg = np.arange(ic, ip + 1)
         win = seg[(filt[seg] >= lo * fp)]
