@@ -232,8 +232,8 @@ def test_simulation_step_applies_the_golden_bond_loads(name):
     Fk, M1k, M2k, *_ = kernel(case["x1"], case["x2"], case["q1"], case["q2"], sim.bonds.D[0],
                               sim.bonds.const[0])
     scale = max(np.max(np.abs(Fk)), np.max(np.abs(M1k)), np.max(np.abs(M2k)), 1e-300)
-    np.testing.assert_allclose(sim.bonds.F[0], Fk, rtol=0, atol=1e-13 * scale + 1e-300)
-    np.testing.assert_allclose(sim.bonds.M[0], np.r_[M1k, M2k], rtol=0,
+    np.testing.assert_allclose(sim.bond_loads[0][0], Fk, rtol=0, atol=1e-13 * scale + 1e-300)
+    np.testing.assert_allclose(sim.bond_loads[1][0], np.r_[M1k, M2k], rtol=0,
                                atol=1e-13 * scale + 1e-300)
 
 
@@ -463,8 +463,9 @@ def test_rigidly_rotated_bonded_cluster_has_no_bond_force(seed):
     B = sim.bonds
     kr = B.const[:, KR].max()
     tol = kr * 0.5 * 1e-12
-    assert np.max(np.abs(B.F)) < tol
-    assert np.max(np.abs(B.M)) < tol
+    BF, BM = sim.bond_loads
+    assert np.max(np.abs(BF)) < tol
+    assert np.max(np.abs(BM)) < tol
     # and nothing was applied to the particles (contacts between bonded pairs are skipped)
     assert np.max(np.abs(P.v)) * P.m.max() / sim.dt < tol
     assert np.max(np.abs(P.w)) * P.inertia.max() / sim.dt < tol * 0.5

@@ -70,7 +70,8 @@ def test_sphere_sliding_on_another_is_capped_at_mu_N(spin):
         C = sim.contacts
         p = pair_index(C, 0, 1)
         Te = C.T[p]
-        np.testing.assert_allclose(C.F[p], N * n + T, rtol=1e-9, atol=1e-13)
+        CF, CM = sim.contact_loads
+        np.testing.assert_allclose(CF[p], N * n + T, rtol=1e-9, atol=1e-13)
         np.testing.assert_allclose(Te, T, rtol=1e-9, atol=1e-13)
         if sliding:
             slip += 1
@@ -81,8 +82,8 @@ def test_sphere_sliding_on_another_is_capped_at_mu_N(spin):
         # +T on 1 drags it along the motion of 2's contact point
         assert Te.dot(ds) > 0
         # moments of +T on 1 and -T on 2 at the contact point
-        np.testing.assert_allclose(C.M[p, :3], np.cross(c - x1, Te), rtol=1e-9, atol=1e-15)
-        np.testing.assert_allclose(C.M[p, 3:], np.cross(c - x2, -Te), rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(CM[p, :3], np.cross(c - x1, Te), rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(CM[p, 3:], np.cross(c - x2, -Te), rtol=1e-9, atol=1e-15)
     assert stick > 20 and slip > 20
     if spin:   # overlap constant: sticking phase is linear, sliding at exactly mu N
         assert stick == math.floor(mu * kn * delta / (ks * 2.0 * (r2 / (r1 + r2))
@@ -105,7 +106,7 @@ def test_static_threshold_and_dynamic_friction_differ():
         if T > 0.6 * N:
             T = 0.4 * N
             drops += 1
-        F = sim.contacts.F[pair_index(sim.contacts, 0, 1)]
+        F = sim.contact_loads[0][pair_index(sim.contacts, 0, 1)]
         assert np.hypot(F[1], F[2]) == pytest.approx(T, rel=1e-6)
     assert drops >= 3
 
@@ -205,10 +206,11 @@ def test_contacts_match_brute_force_on_1000_random_spheres(packing):
     assert set(zip(C.i[touching].tolist(), C.j[touching].tolist())) == pairs_bf
     F = np.zeros_like(F_bf)
     M = np.zeros_like(M_bf)
-    np.add.at(F, C.i, C.F)
-    np.add.at(F, C.j, -C.F)
-    np.add.at(M, C.i, C.M[:, :3])
-    np.add.at(M, C.j, C.M[:, 3:])
+    CF, CM = sim.contact_loads
+    np.add.at(F, C.i, CF)
+    np.add.at(F, C.j, -CF)
+    np.add.at(M, C.i, CM[:, :3])
+    np.add.at(M, C.j, CM[:, 3:])
     fs, ms = np.abs(F_bf).max(), np.abs(M_bf).max()
     np.testing.assert_allclose(F, F_bf, rtol=0, atol=1e-12 * fs)
     np.testing.assert_allclose(M, M_bf, rtol=0, atol=1e-12 * ms)
@@ -249,7 +251,8 @@ def test_tangential_history_survives_neighbour_list_rebuilds():
         p = pair_index(C, 1, 2)
         indices.add(p)
         seen_01 |= pair_index(C, 0, 1) >= 0
-        T = np.hypot(C.F[p, 1], C.F[p, 2])
+        CF = sim.contact_loads[0]
+        T = np.hypot(CF[p, 1], CF[p, 2])
         assert np.linalg.norm(C.T[p]) == pytest.approx(T, rel=1e-12)
         assert T == pytest.approx((k + 1) * ks * ds, rel=1e-6), f"step {k}"
         assert T < 0.6 * N                   # still sticking

@@ -196,13 +196,24 @@ def bond_strain_energy(fn, fs, mt, mb, kr, ks, kb, kt):
 
 
 @njit(cache=True, inline="always")
-def bond_step(b, x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend):
-    """Forces, moments, criterion and energies of bond b (zeros if it is broken)."""
+def _store_bond(b, slot, load, F, M1, M2):
+    """+F and M1 into particle 1's slot, -F and M2 into particle 2's (CSR positions)."""
+    s1 = slot[b, 0]
+    s2 = slot[b, 1]
+    for k in range(3):
+        load[s1, k] = F[k]
+        load[s1, 3 + k] = M1[k]
+        load[s2, k] = -F[k]
+        load[s2, 3 + k] = M2[k]
+
+
+@njit(cache=True)
+def bond_step(b, x, q, bi, bj, bD, bconst, alive, slot, load, crit, benergy, bbend):
+    """Forces, moments, criterion and energies of bond b by the exact scalar formula
+    (zeros if it is broken): the path of broken bonds and of large angles."""
     if not alive[b]:
-        for k in range(3):
-            bF[b, k] = 0.0
-        for k in range(6):
-            bM[b, k] = 0.0
+        z = (0.0, 0.0, 0.0)
+        _store_bond(b, slot, load, z, z, z)
         crit[b] = 0.0
         benergy[b] = 0.0
         bbend[b] = 0.0
@@ -215,30 +226,234 @@ def bond_step(b, x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend):
         (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), (q[j, 0], q[j, 1], q[j, 2], q[j, 3]),
         (bD[b, 0], bD[b, 1], bD[b, 2]), c[KR], c[KS], c[KB], c[KT], c[L0],
         c[LEVER1], c[LEVER2])
-    for k in range(3):
-        bF[b, k] = F[k]
-        bM[b, k] = M1[k]
-        bM[b, 3 + k] = M2[k]
+    _store_bond(b, slot, load, F, M1, M2)
     crit[b] = bond_failure_criterion(fn, fs, mt, mb, c[FN_MAX], c[FS_MAX], c[MB_MAX],
                                      c[MT_MAX])
     benergy[b] = bond_strain_energy(fn, fs, mt, mb, c[KR], c[KS], c[KB], c[KT])
     bbend[b] = 0.5 * mb * mb / c[KB]
 
 
-@njit(cache=True, parallel=True)
-def bond_forces(x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend):
-    """All bonds in parallel; results per bond (gathered per particle later, race-free).
+@njit(cache=True, inline="always", error_model="numpy")
+def _atan_lane(t):
+    t2 = t * t
+    return t * (1.0 - t2 * (1.0 / 3.0 - t2 * (0.2 - t2 / 7.0)))
 
-    bF[b] = force on particle i (world); bM[b, :3] / bM[b, 3:] = moments on i / j;
-    benergy = stored energy (ESyS's field); bbend = mb^2/2kb, the part of the bending
-    work (kb theta^2/4 = mb^2/kb) that the stored-energy formula leaves out.
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _asin_lane(u):
+    u2 = u * u
+    return u * (1.0 + u2 * (1.0 / 6.0 + u2 * (3.0 / 40.0 + u2 * 5.0 / 112.0)))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _beam_lane(a, t):
+    """brittle_beam_bond for lane t of the staged inputs a[:, t], branch-free so that
+    the lane loop vectorises: the same operations in the same order as the scalar
+    function on its small-angle path (so bit-identical there). The last value is True
+    where that path does not apply (large angles, a bond exactly along -z): such bonds
+    are recomputed by the scalar function."""
+    x10 = a[0, t]; x11 = a[1, t]; x12 = a[2, t]
+    x20 = a[3, t]; x21 = a[4, t]; x22 = a[5, t]
+    qw = a[6, t]; qx = a[7, t]; qy = a[8, t]; qz = a[9, t]
+    pw = a[10, t]; px = a[11, t]; py = a[12, t]; pz = a[13, t]
+    D0 = a[14, t]; D1 = a[15, t]; D2 = a[16, t]
+    kr = a[17, t]; ks = a[18, t]; kb = a[19, t]; kt = a[20, t]
+    l0 = a[21, t]; lever1 = a[22, t]; lever2 = a[23, t]
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r01 = 2.0 * (qx * qy - qw * qz)
+    r02 = 2.0 * (qx * qz + qw * qy)
+    r10 = 2.0 * (qx * qy + qw * qz)
+    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+    r12 = 2.0 * (qy * qz - qw * qx)
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    dx0 = x20 - x10
+    dx1 = x21 - x11
+    dx2 = x22 - x12
+    r0 = r00 * dx0 + r10 * dx1 + r20 * dx2
+    r1 = r01 * dx0 + r11 * dx1 + r21 * dx2
+    r2 = r02 * dx0 + r12 * dx1 + r22 * dx2
+    rho = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    inv_rho = 1.0 / rho
+    u0 = r0 * inv_rho
+    u1 = r1 * inv_rho
+    u2 = r2 * inv_rho
+    fn = kr * (rho - l0)
+    # shear from the rotation of the bond direction (gamma small: atan series)
+    c0 = r1 * D2 - r2 * D1
+    c1 = r2 * D0 - r0 * D2
+    c2 = r0 * D1 - r1 * D0
+    n_rxD = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    rD = r0 * D0 + r1 * D1 + r2 * D2
+    has = n_rxD > 0.0
+    small = rD > 0.0 and n_rxD < 1e-3 * rD
+    fst = ks * l0 * _atan_lane(n_rxD / rD)
+    inv_n = 1.0 / n_rxD
+    n0 = c0 * inv_n
+    n1 = c1 * inv_n
+    n2 = c2 * inv_n
+    Fst0 = (u1 * n2 - u2 * n1) * fst if has else 0.0
+    Fst1 = (u2 * n0 - u0 * n2) * fst if has else 0.0
+    Fst2 = (u0 * n1 - u1 * n0) * fst if has else 0.0
+    Mst0 = n0 * -fst if has else 0.0
+    Mst1 = n1 * -fst if has else 0.0
+    Mst2 = n2 * -fst if has else 0.0
+    # qm: the shortest arc from z onto u (its z component is 0)
+    w1 = 1.0 + u2
+    inv = 1.0 / math.sqrt(w1 * w1 + u0 * u0 + u1 * u1)
+    mw = w1 * inv
+    mx = -u1 * inv
+    my = u0 * inv
+    mz = 0.0 * inv
+    col00 = 1.0 - 2.0 * (my * my + mz * mz)
+    col01 = 2.0 * (mx * my + mw * mz)
+    col02 = 2.0 * (mx * mz - mw * my)
+    col10 = 2.0 * (mx * my - mw * mz)
+    col11 = 1.0 - 2.0 * (mx * mx + mz * mz)
+    col12 = 2.0 * (my * mz + mw * mx)
+    col20 = 2.0 * (mx * mz + mw * my)
+    col21 = 2.0 * (my * mz - mw * mx)
+    col22 = 1.0 - 2.0 * (mx * mx + my * my)
+    # q_loc = qm^-1 (q1^-1 q2) qm, Hamilton products written out as vec.qmul
+    e0 = qw * pw - (-qx) * px - (-qy) * py - (-qz) * pz
+    e1 = qw * px + (-qx) * pw + (-qy) * pz - (-qz) * py
+    e2 = qw * py - (-qx) * pz + (-qy) * pw + (-qz) * px
+    e3 = qw * pz + (-qx) * py - (-qy) * px + (-qz) * pw
+    f0 = mw * e0 - (-mx) * e1 - (-my) * e2 - (-mz) * e3
+    f1 = mw * e1 + (-mx) * e0 + (-my) * e3 - (-mz) * e2
+    f2 = mw * e2 - (-mx) * e3 + (-my) * e0 + (-mz) * e1
+    f3 = mw * e3 + (-mx) * e2 - (-my) * e1 + (-mz) * e0
+    w = f0 * mw - f1 * mx - f2 * my - f3 * mz
+    x = f0 * mx + f1 * mw + f2 * mz - f3 * my
+    y = f0 * my - f1 * mz + f2 * mw + f3 * mx
+    z = f0 * mz + f1 * my - f2 * mx + f3 * mw
+    small = small or not has
+    small = small and w > 0.0 and abs(z) < 1e-3 * w
+    psi = 2.0 * _atan_lane(z / w)
+    wz2 = w * w + z * z
+    xy2 = x * x + y * y
+    hxy = xy2 > 0.0
+    sxy = math.sqrt(xy2)
+    small = small and (not hxy or (xy2 < 1e-6 and wz2 > 0.0)) and w1 != 0.0
+    theta = 2.0 * _asin_lane(sxy) if hxy else 0.0
+    s = 1.0 / (sxy * math.sqrt(wz2))
+    cphi = (x * z + w * y) * s if hxy else 0.0
+    sphi = (y * z - w * x) * s if hxy else 0.0
+    e10 = cphi * col00 + sphi * col10
+    e11 = cphi * col01 + sphi * col11
+    e12 = cphi * col02 + sphi * col12
+    e20 = cphi * col10 - sphi * col00
+    e21 = cphi * col11 - sphi * col01
+    e22 = cphi * col12 - sphi * col02
+    mt_l = kt * psi
+    mb_l = 0.5 * kb * theta
+    fsr_l = 0.5 * ks * theta * l0
+    Fs0 = Fst0 - fsr_l * e10
+    Fs1 = Fst1 - fsr_l * e11
+    Fs2 = Fst2 - fsr_l * e12
+    Ms0 = Mst0 - fsr_l * e20
+    Ms1 = Mst1 - fsr_l * e21
+    Ms2 = Mst2 - fsr_l * e22
+    Mb0 = mb_l * e20 + mt_l * col20
+    Mb1 = mb_l * e21 + mt_l * col21
+    Mb2 = mb_l * e22 + mt_l * col22
+    a1 = rho * lever1
+    a2 = rho * lever2
+    F0 = fn * u0 + Fs0
+    F1 = fn * u1 + Fs1
+    F2 = fn * u2 + Fs2
+    M10 = Mb0 + Ms0 * a1
+    M11 = Mb1 + Ms1 * a1
+    M12 = Mb2 + Ms2 * a1
+    M20 = Ms0 * a2 - Mb0
+    M21 = Ms1 * a2 - Mb1
+    M22 = Ms2 * a2 - Mb2
+    return (r00 * F0 + r01 * F1 + r02 * F2, r10 * F0 + r11 * F1 + r12 * F2,
+            r20 * F0 + r21 * F1 + r22 * F2,
+            r00 * M10 + r01 * M11 + r02 * M12, r10 * M10 + r11 * M11 + r12 * M12,
+            r20 * M10 + r21 * M11 + r22 * M12,
+            r00 * M20 + r01 * M21 + r02 * M22, r10 * M20 + r11 * M21 + r12 * M22,
+            r20 * M20 + r21 * M21 + r22 * M22,
+            fn, math.sqrt(Fs0 * Fs0 + Fs1 * Fs1 + Fs2 * Fs2), abs(mt_l), abs(mb_l),
+            not small)
+
+
+BOND_LANES = 128       # bonds staged per block: contiguous lanes for SIMD
+_N_IN = 28             # staged inputs per bond (see _beam_lane; 24-27 strengths)
+(O_F0, O_F1, O_F2, O_M10, O_M11, O_M12, O_M20, O_M21, O_M22, O_CRIT, O_E, O_BEND,
+ O_SCALAR) = range(13)
+_N_OUT = 13
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def bond_forces(ids, x, q, bi, bj, bD, bconst, alive, slot, load, crit, benergy, bbend,
+                record, owner, me, epart):
+    """Forces, moments and failure criteria of the bonds `ids` (SPEC 3.2), into the
+    particles' CSR slots (race-free, gathered per particle in a fixed order).
+
+    Blocks of BOND_LANES bonds: gather their inputs into contiguous lanes, evaluate all
+    lanes branch-free (vectorised), recompute the few large-angle or broken bonds with
+    the exact scalar function, scatter. With `record`, also the per-bond energies
+    (benergy: ESyS's stored energy; bbend: mb^2/2kb, the part of the bending work it
+    leaves out) and per block their sums over bonds whose first particle has owner `me`
+    (epart[block] = (energy, bend)).
     """
-    for b in prange(len(bi)):
-        bond_step(b, x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend)
-
-
-@njit(cache=True, parallel=True)
-def bond_forces_ids(x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend, ids):
-    """bond_forces over the bonds `ids` only (a domain's share: silcsim.engine.mpi)."""
-    for s in prange(len(ids)):
-        bond_step(ids[s], x, q, bi, bj, bD, bconst, alive, bF, bM, crit, benergy, bbend)
+    nb = len(ids)
+    nblk = (nb + BOND_LANES - 1) // BOND_LANES
+    for blk in prange(nblk):
+        lo = blk * BOND_LANES
+        m = min(nb, lo + BOND_LANES) - lo
+        a = np.empty((_N_IN, BOND_LANES))
+        o = np.empty((_N_OUT, BOND_LANES))
+        for t in range(m):
+            b = ids[lo + t]
+            i = bi[b]
+            j = bj[b]
+            for k in range(3):
+                a[k, t] = x[i, k]
+                a[3 + k, t] = x[j, k]
+                a[14 + k, t] = bD[b, k]
+            for k in range(4):
+                a[6 + k, t] = q[i, k]
+                a[10 + k, t] = q[j, k]
+                a[17 + k, t] = bconst[b, KR + k]
+            a[21, t] = bconst[b, L0]
+            a[22, t] = bconst[b, LEVER1]
+            a[23, t] = bconst[b, LEVER2]
+            for k in range(4):
+                a[24 + k, t] = bconst[b, FN_MAX + k]
+        for t in range(m):
+            (o[O_F0, t], o[O_F1, t], o[O_F2, t], o[O_M10, t], o[O_M11, t], o[O_M12, t],
+             o[O_M20, t], o[O_M21, t], o[O_M22, t], fn, fs, mt, mb, scalar) = _beam_lane(a, t)
+            o[O_SCALAR, t] = 1.0 if scalar else 0.0
+            # bond_failure_criterion and bond_strain_energy, written out for the lanes
+            o[O_CRIT, t] = fn / a[24, t] + mb / a[26, t] + fs / a[25, t] + mt / a[27, t]
+            o[O_E, t] = 0.5 * (fn * fn / a[17, t] + fs * fs / a[18, t] + mt * mt / a[20, t]
+                               + mb * mb / a[19, t])
+            o[O_BEND, t] = 0.5 * mb * mb / a[19, t]
+        esum = 0.0
+        bsum = 0.0
+        for t in range(m):
+            b = ids[lo + t]
+            if o[O_SCALAR, t] != 0.0 or not alive[b]:
+                bond_step(b, x, q, bi, bj, bD, bconst, alive, slot, load, crit, benergy,
+                          bbend)
+            else:
+                s1 = slot[b, 0]
+                s2 = slot[b, 1]
+                for k in range(3):
+                    load[s1, k] = o[O_F0 + k, t]
+                    load[s1, 3 + k] = o[O_M10 + k, t]
+                    load[s2, k] = -o[O_F0 + k, t]
+                    load[s2, 3 + k] = o[O_M20 + k, t]
+                crit[b] = o[O_CRIT, t]
+                if record:
+                    benergy[b] = o[O_E, t]
+                    bbend[b] = o[O_BEND, t]
+            if record and owner[bi[b]] == me:
+                esum += benergy[b]
+                bsum += bbend[b]
+        if record:
+            epart[blk, 0] = esum
+            epart[blk, 1] = bsum

@@ -47,33 +47,56 @@ def frictional_contact(x1, x2, v1, v2, w1, w2, r1, r2, T, youngs, poisson, mu_s,
     return F1, M1, M2, Tn, energy, True
 
 
+PAIR_CHUNK = 1024      # pairs per parallel chunk (fixed: deterministic energy sums)
+
+
 @njit(cache=True, parallel=True)
 def contact_forces(x, v, w, r, ci, cj, cbond, alive, delay, T, youngs, poisson, mu_s, mu_d,
-                   dt, cF, cM, cenergy):
-    """All candidate pairs in parallel; pairs with an intact bond are skipped, and with
-    delay also pairs whose bond broke after the last neighbour build (as ESyS)."""
-    for p in prange(len(ci)):
-        b = cbond[p]
-        i = ci[p]
-        j = cj[p]
-        touching = False
-        if b < 0 or not (delay or alive[b]):
-            F1, M1, M2, Tn, e, touching = frictional_contact(
-                (x[i, 0], x[i, 1], x[i, 2]), (x[j, 0], x[j, 1], x[j, 2]),
-                (v[i, 0], v[i, 1], v[i, 2]), (v[j, 0], v[j, 1], v[j, 2]),
-                (w[i, 0], w[i, 1], w[i, 2]), (w[j, 0], w[j, 1], w[j, 2]),
-                r[i], r[j], (T[p, 0], T[p, 1], T[p, 2]), youngs, poisson, mu_s, mu_d, dt)
-        if touching:
-            for k in range(3):
-                cF[p, k] = F1[k]
-                cM[p, k] = M1[k]
-                cM[p, 3 + k] = M2[k]
-                T[p, k] = Tn[k]
-            cenergy[p] = e
-        else:
-            for k in range(3):
-                cF[p, k] = 0.0
-                cM[p, k] = 0.0
-                cM[p, 3 + k] = 0.0
-                T[p, k] = 0.0
-            cenergy[p] = 0.0
+                   dt, slot, load, live, cenergy, owner, me, cpart):
+    """All candidate pairs; pairs with an intact bond are skipped, and with `delay` also
+    pairs whose bond broke after the last neighbour build (as ESyS).
+
+    A touching pair writes +F1, M1 into its first particle's CSR slot and -F1, M2 into
+    the second's and marks both slots live; a pair that stops touching clears them (its
+    tangential spring resets). Per chunk of PAIR_CHUNK pairs, cpart = (energy, touching
+    count) over pairs whose first particle has owner `me`."""
+    k = len(ci)
+    nch = (k + PAIR_CHUNK - 1) // PAIR_CHUNK
+    for c in prange(nch):
+        esum = 0.0
+        nt = 0
+        for p in range(c * PAIR_CHUNK, min(k, (c + 1) * PAIR_CHUNK)):
+            b = cbond[p]
+            s1 = slot[p, 0]
+            s2 = slot[p, 1]
+            if b < 0 or not (delay or alive[b]):
+                i = ci[p]
+                j = cj[p]
+                F1, M1, M2, Tn, e, touching = frictional_contact(
+                    (x[i, 0], x[i, 1], x[i, 2]), (x[j, 0], x[j, 1], x[j, 2]),
+                    (v[i, 0], v[i, 1], v[i, 2]), (v[j, 0], v[j, 1], v[j, 2]),
+                    (w[i, 0], w[i, 1], w[i, 2]), (w[j, 0], w[j, 1], w[j, 2]),
+                    r[i], r[j], (T[p, 0], T[p, 1], T[p, 2]), youngs, poisson, mu_s, mu_d,
+                    dt)
+                if touching:
+                    for q in range(3):
+                        load[s1, q] = F1[q]
+                        load[s1, 3 + q] = M1[q]
+                        load[s2, q] = -F1[q]
+                        load[s2, 3 + q] = M2[q]
+                        T[p, q] = Tn[q]
+                    live[s1] = 1
+                    live[s2] = 1
+                    cenergy[p] = e
+                    if owner[i] == me:
+                        esum += e
+                        nt += 1
+                else:
+                    for q in range(3):
+                        T[p, q] = 0.0
+                    if live[s1]:
+                        live[s1] = 0
+                        live[s2] = 0
+                        cenergy[p] = 0.0
+        cpart[c, 0] = esum
+        cpart[c, 1] = nt

@@ -53,63 +53,24 @@ import numpy as np
 from numba import njit
 
 from ..errors import SimulationError
-from .bonds import bond_forces_ids
-from .contacts import contact_forces
-from .neighbours import adjacency, build_pairs, carry_history, find_pair_bonds
+from .neighbours import adjacency, build_pairs
 from .simulation import SMALL_SYSTEM, Simulation
 from .state import (
-    B_VY,
-    B_Y,
-    BALL_KINEMATIC,
-    I_BALL_MODE,
-    I_CONTACT_DELAY,
     I_CONTACTS,
     I_ROD_REBOND,
-    P_BALL_RAMP,
-    P_BALL_V0,
-    P_CNU,
-    P_CY,
-    P_DT,
-    P_KE_LIMIT,
-    P_MU_D,
-    P_MU_S,
+    IS_NREBUILD,
+    IS_REBUILD,
     P_RMAX,
     P_ROD_BAND,
     P_SKIN,
-    P_WALL_RAMP,
+    RED_W,
     ST_BLOWUP,
-    ST_DONE,
     Contacts,
 )
-from .stepper import (
-    _CHUNK,
-    IS_BROKEN,
-    IS_NREBUILD,
-    IS_REBUILD,
-    S_BALL_E,
-    S_BFX,
-    S_BFY,
-    S_BFZ,
-    S_DISP2,
-    S_KE,
-    S_KROT,
-    S_PE,
-    S_ROD_E,
-    S_ROD_F,
-    S_TOP_F,
-    ball_step,
-    kinematic_ball_step,
-    update_particles_ids,
-    write_record,
-)
+from .stepper import contacts_from_pairs, pick_rod_bonded, step_end, step_forces, step_start
 
 AXES = "xyz"
 AXIS_CHOICES = ("x", "y", "z", "xy", "xz", "yz", "xyz")
-# per-rank reduction block: one header row of dense partial sums, then one row per
-# particle touching a wall or the ball (the "sparse" channels, summed exactly)
-(H_KE, H_KROT, H_PE, H_DISP2, H_NBRK, H_BOND_E, H_BEND, H_CONT_E, H_TOUCH) = range(9)
-(R_IDX, R_ROD_F, R_ROD_E, R_BFX, R_BFY, R_BFZ, R_BALL_E, R_TOP_F) = range(8)
-RED_W = 9
 GHOST_W = 13          # x(3) v(3) q(4) w(3)
 _TAG_GHOST, _TAG_X = 11, 12
 
@@ -307,171 +268,21 @@ def _needed_ghosts(n, is_owned, owned, ci, cj, bptr, bidx, bside, bi, bj, alive)
     return np.nonzero(need)[0]
 
 
-@njit(cache=True)
-def _pick_rod_owned(x, owned, tagged, band, bonded):
-    for k in range(len(owned)):
-        i = owned[k]
-        bonded[i] = 1 if (tagged[i] and x[i, 1] < band) else 0
-
-
-@njit(cache=True)
-def _phase_a(k, B, W, ball, prm, iprm, lbonds, owner, me):
-    """Start of step k (the serial advance's order): kinematic ball and platens, then the
-    removal of the local bonds whose criterion exceeded 1 in the previous step.
-    Returns (ball displacement, bonds broken here whose first particle is owned)."""
-    dt = prm[P_DT]
-    dyb = 0.0
-    if iprm[I_BALL_MODE] == BALL_KINEMATIC:
-        dyb = -kinematic_ball_step(k, prm[P_BALL_RAMP], prm[P_BALL_V0], dt)
-        ball[B_Y] += dyb
-        ball[B_VY] = dyb / dt
-    for wi in range(2):
-        if W.wall_v[wi] != 0.0:
-            W.wall_d[wi] += kinematic_ball_step(k, prm[P_WALL_RAMP], W.wall_v[wi], dt)
-    nbrk = 0
-    for s in range(len(lbonds)):
-        b = lbonds[s]
-        if B.alive[b] and B.crit[b] > 1.0:
-            B.alive[b] = 0
-            B.break_step[b] = k
-            if owner[B.i[b]] == me:
-                nbrk += 1
-    return dyb, nbrk
-
-
-@njit(cache=True)
-def _phase_b(P, B, C, W, ball, prm, iprm, scratch, owned, lbonds, owner, me, nbrk, record,
-             out):
-    """Forces of the local bonds and pairs, integration of the owned particles; fills this
-    rank's reduction block `out` (header row + wall/ball rows) and returns its length."""
-    bond_forces_ids(P.x, P.q, B.i, B.j, B.D, B.const, B.alive, B.F, B.M, B.crit, B.energy,
-                    B.bend, lbonds)
-    use_contacts = iprm[I_CONTACTS] != 0
-    if use_contacts:
-        contact_forces(P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive,
-                       iprm[I_CONTACT_DELAY] != 0, C.T, prm[P_CY], prm[P_CNU], prm[P_MU_S],
-                       prm[P_MU_D], prm[P_DT], C.F, C.M, C.energy)
-    update_particles_ids(P, B, C, W, ball, prm, iprm, scratch, owned)
-    ke = 0.0
-    krot = 0.0
-    pe = 0.0
-    d2 = 0.0
-    row = 1
-    for k in range(len(owned)):
-        i = owned[k]
-        ke += scratch[i, S_KE]
-        krot += scratch[i, S_KROT]
-        pe += scratch[i, S_PE]
-        d2 = max(d2, scratch[i, S_DISP2])
-        if (scratch[i, S_ROD_F] != 0.0 or scratch[i, S_ROD_E] != 0.0
-                or scratch[i, S_BFX] != 0.0 or scratch[i, S_BFY] != 0.0
-                or scratch[i, S_BFZ] != 0.0 or scratch[i, S_BALL_E] != 0.0
-                or scratch[i, S_TOP_F] != 0.0):
-            out[row, R_IDX] = i
-            out[row, R_ROD_F] = scratch[i, S_ROD_F]
-            out[row, R_ROD_E] = scratch[i, S_ROD_E]
-            out[row, R_BFX] = scratch[i, S_BFX]
-            out[row, R_BFY] = scratch[i, S_BFY]
-            out[row, R_BFZ] = scratch[i, S_BFZ]
-            out[row, R_BALL_E] = scratch[i, S_BALL_E]
-            out[row, R_TOP_F] = scratch[i, S_TOP_F]
-            out[row, RED_W - 1] = 0.0
-            row += 1
-    for c in range(RED_W):
-        out[0, c] = 0.0
-    out[0, H_KE] = ke
-    out[0, H_KROT] = krot
-    out[0, H_PE] = pe
-    out[0, H_DISP2] = d2
-    out[0, H_NBRK] = nbrk
-    if record:
-        be = 0.0
-        bb = 0.0
-        for s in range(len(lbonds)):
-            b = lbonds[s]
-            if owner[B.i[b]] == me:
-                be += B.energy[b]
-                bb += B.bend[b]
-        ce = 0.0
-        nt = 0
-        if use_contacts:
-            for p in range(len(C.i)):
-                if owner[C.i[p]] == me:
-                    ce += C.energy[p]
-                    if C.energy[p] > 0.0:
-                        nt += 1
-        out[0, H_BOND_E] = be
-        out[0, H_BEND] = bb
-        out[0, H_CONT_E] = ce
-        out[0, H_TOUCH] = nt
-    return row
-
-
-@njit(cache=True)
-def _phase_c(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
-    """Combine the gathered reduction blocks (identically on every rank), move a dynamic
-    ball, set the rebuild trigger, record. red[r, 0, 0] is rank r's block length, the
-    block red[r, 1:1 + length]. Returns (status, nrec)."""
-    nr = red.shape[0]
-    dense = np.zeros(RED_W)
-    d2 = 0.0
-    nsp = 0
-    for r in range(nr):
-        for c in range(RED_W):
-            if c == H_DISP2:
-                d2 = max(d2, red[r, 1, c])
-            else:
-                dense[c] += red[r, 1, c]
-        nsp += int(red[r, 0, 0]) - 1
-    rows = np.empty((nsp, 2), dtype=np.int64)
-    key = np.empty(nsp)
-    m = 0
-    for r in range(nr):
-        for s in range(2, int(red[r, 0, 0]) + 1):
-            rows[m, 0] = r
-            rows[m, 1] = s
-            key[m] = red[r, s, R_IDX]
-            m += 1
-    order = np.argsort(key, kind="mergesort")
-    # the serial chunked column sums: sequential within each chunk of _CHUNK particles,
-    # then over the chunks; the zero rows left out change neither
-    sums = np.zeros(8)
-    part = np.zeros(8)
-    cur = -1
-    for t in range(nsp):
-        r = rows[order[t], 0]
-        s = rows[order[t], 1]
-        ch = int(red[r, s, R_IDX]) // _CHUNK
-        if ch != cur:
-            if cur >= 0:
-                for c in range(1, 8):
-                    sums[c] += part[c]
-            for c in range(1, 8):
-                part[c] = 0.0
-            cur = ch
-        for c in range(1, 8):
-            part[c] += red[r, s, c]
-    if cur >= 0:
-        for c in range(1, 8):
-            sums[c] += part[c]
-    istate[IS_BROKEN] += int(dense[H_NBRK])
-    dt = prm[P_DT]
-    mode = iprm[I_BALL_MODE]
-    fbx, fby, fbz = sums[R_BFX], sums[R_BFY], sums[R_BFZ]
-    ball_ke, ball_pe = ball_step(mode, ball, prm, fbx, fby, fbz, dyb)
-    skin = prm[P_SKIN]
-    if d2 > 0.25 * skin * skin:
-        istate[IS_REBUILD] = 1
-    ke = dense[H_KE] + dense[H_KROT]
-    if not (ke < prm[P_KE_LIMIT]):
-        return ST_BLOWUP, nrec
-    if k % rec_every == 0:
-        write_record(rec[nrec], k, dt, ball, W.wall_d, sums[R_ROD_F], sums[R_TOP_F],
-                     sums[R_ROD_E], sums[R_BALL_E], nb - istate[IS_BROKEN], dense[H_KE],
-                     dense[H_KROT], dense[H_BOND_E], dense[H_BOND_E] + dense[H_BEND],
-                     dense[H_CONT_E], dense[H_TOUCH], dense[H_PE] + ball_pe, ball_ke)
-        nrec += 1
-    return ST_DONE, nrec
+def contact_list(n, ci, cj, bond, T, energy, load1, load2, live, x_build) -> Contacts:
+    """A contact list (sorted pairs) with its CSR, each pair's loads and live flag placed
+    in its new slots."""
+    c = np.ascontiguousarray
+    ci, cj = c(ci, dtype=np.int64), c(cj, dtype=np.int64)
+    ptr, idx, side, slot = adjacency(n, ci, cj)
+    m = len(ci)
+    load = np.zeros((2 * m, 6))
+    lv = np.zeros(2 * m, dtype=np.uint8)
+    load[slot[:, 0]] = load1
+    load[slot[:, 1]] = load2
+    lv[slot[:, 0]] = live
+    lv[slot[:, 1]] = live
+    return Contacts(ci, cj, c(bond, dtype=np.int64), c(T, dtype=np.float64),
+                    load, lv, c(energy, dtype=np.float64), ptr, idx, side, slot, x_build)
 
 
 def _state_sends(P, ids, dest) -> dict:
@@ -558,11 +369,10 @@ class ParallelSimulation(Simulation):
         C = self.contacts
         if len(C.i):
             keep = np.nonzero(self.is_owned[C.i] | self.is_owned[C.j])[0]
-            ci, cj = C.i[keep].copy(), C.j[keep].copy()
-            ptr, idx, side = adjacency(n, ci, cj)
-            self.contacts = Contacts(ci, cj, C.bond[keep].copy(), C.T[keep].copy(),
-                                     C.F[keep].copy(), C.M[keep].copy(), C.energy[keep].copy(),
-                                     ptr, idx, side, C.x_build)
+            s1, s2 = C.slot[keep, 0], C.slot[keep, 1]
+            self.contacts = contact_list(n, C.i[keep], C.j[keep], C.bond[keep], C.T[keep],
+                                         C.energy[keep], C.load[s1], C.load[s2], C.live[s1],
+                                         C.x_build)
         self._sync_from = self.step
         self._set_lists()
         self._distributed = True
@@ -675,7 +485,6 @@ class ParallelSimulation(Simulation):
     # --- the neighbour rebuild ----------------------------------------------------------------
     def _rebuild(self, k):
         P, B, C, W = self.particles, self.bonds, self.contacts, self.walls
-        n = len(P.r)
         me = self.rank
         self._sync_breaks()
         # 1. migration: owners re-assign their particles by position
@@ -741,19 +550,11 @@ class ParallelSimulation(Simulation):
                 o = np.lexsort((aj, ai))
                 oi, oj, oT = (np.ascontiguousarray(ai[o]), np.ascontiguousarray(aj[o]),
                               np.ascontiguousarray(aT[o]))
-            T = carry_history(oi, oj, oT, ci, cj)
-            cbond = find_pair_bonds(ci, cj, B.ptr, B.idx, B.side, B.i, B.j)
-            dead = cbond >= 0
-            dead[dead] = B.alive[cbond[dead]] == 0
-            cbond[dead] = -1
-            ptr, idx, side = adjacency(n, ci, cj)
-            m = len(ci)
-            self.contacts = Contacts(ci, cj, cbond, T, np.zeros((m, 3)), np.zeros((m, 6)),
-                                     np.zeros(m), ptr, idx, side, P.x.copy())
+            self.contacts = contacts_from_pairs(P.x, ci, cj, oi, oj, oT, B)
         else:
             C.x_build[:, :] = P.x
         if self.iprm[I_ROD_REBOND]:
-            _pick_rod_owned(P.x, self.owned, W.rod_tagged, float(self.prm[P_ROD_BAND]),
+            pick_rod_bonded(P.x, self.owned, W.rod_tagged, float(self.prm[P_ROD_BAND]),
                             W.rod_bonded)
         # 5. bonds, ghosts, send lists; the new ghosts get their current state
         self._set_lists()
@@ -792,8 +593,10 @@ class ParallelSimulation(Simulation):
         for _ in range(int(nsteps)):
             k = self.step
             t0 = clock()
-            dyb, nbrk = _phase_a(k, self.bonds, self.walls, self.ball_state, self.prm,
-                                 self.iprm, self.lbonds, self.owner, self.rank)
+            # the serial step's three stages (silcsim.engine.stepper) over this rank's
+            # particles, bonds and pairs, with the communication between them
+            dyb, nbrk = step_start(k, self.bonds, self.walls, self.ball_state, self.prm,
+                                   self.iprm, self.lbonds, self.owner, self.rank)
             if self.istate[IS_REBUILD]:
                 t1 = clock()
                 tm["compute"] += t1 - t0
@@ -804,17 +607,16 @@ class ParallelSimulation(Simulation):
             record = k % self.record_every == 0
             if len(self._red_local) != len(self.owned) + 1:
                 self._red_local = np.empty((len(self.owned) + 1, RED_W))
-            nred = _phase_b(self.particles, self.bonds, self.contacts, self.walls,
-                            self.ball_state, self.prm, self.iprm, self._scratch, self.owned,
-                            self.lbonds, self.owner, self.rank, nbrk, record,
-                            self._red_local)
+            nred = step_forces(self.particles, self.bonds, self.contacts, self.walls,
+                               self.ball_state, self.prm, self.iprm, self.owned, self.lbonds,
+                               self.owner, self.rank, nbrk, record, self._red_local)
             red = self._red_local[:nred]
             t1 = clock()
             reqs = self._ghost_start()
             allred = self._allgather_reduction(red)
             self._ghost_finish(reqs)
             t2 = clock()
-            status, nrec = _phase_c(k, allred, self.ball_state, self.prm, self.iprm,
+            status, nrec = step_end(k, allred, self.ball_state, self.prm, self.iprm,
                                     self.istate, self.walls, rec, nrec, self.record_every, dyb,
                                     nb)
             t3 = clock()
@@ -855,30 +657,28 @@ class ParallelSimulation(Simulation):
         lb = self.lbonds
         ob = lb[self.owner[B.i[lb]] == self.rank]
         blk = np.concatenate([ob[:, None].astype(np.float64), B.crit[ob, None],
-                              B.energy[ob, None], B.bend[ob, None], B.F[ob], B.M[ob]], axis=1)
+                              B.energy[ob, None], B.bend[ob, None], B.load[B.slot[ob, 0]],
+                              B.load[B.slot[ob, 1]]], axis=1)
         allb, _ = self._allgather_rows(blk)
         bid = allb[:, 0].astype(np.int64)
         B.crit[bid] = allb[:, 1]
         B.energy[bid] = allb[:, 2]
         B.bend[bid] = allb[:, 3]
-        B.F[bid] = allb[:, 4:7]
-        B.M[bid] = allb[:, 7:13]
+        B.load[B.slot[bid, 0]] = allb[:, 4:10]
+        B.load[B.slot[bid, 1]] = allb[:, 10:16]
         op = np.nonzero(self.owner[C.i] == self.rank)[0]
+        s1, s2 = C.slot[op, 0], C.slot[op, 1]
         blk = np.concatenate([C.i[op, None].astype(np.float64), C.j[op, None].astype(np.float64),
-                              C.bond[op, None].astype(np.float64), C.T[op], C.F[op], C.M[op],
-                              C.energy[op, None]], axis=1)
+                              C.bond[op, None].astype(np.float64), C.T[op], C.energy[op, None],
+                              C.live[s1, None].astype(np.float64), C.load[s1], C.load[s2]],
+                             axis=1)
         allc, _ = self._allgather_rows(blk)
-        ci = allc[:, 0].astype(np.int64)
-        cj = allc[:, 1].astype(np.int64)
-        o = np.lexsort((cj, ci))
-        allc, ci, cj = allc[o], np.ascontiguousarray(ci[o]), np.ascontiguousarray(cj[o])
-        n = len(P.r)
-        ptr, idx, side = adjacency(n, ci, cj)
-        self.contacts = Contacts(ci, cj, np.ascontiguousarray(allc[:, 2].astype(np.int64)),
-                                 np.ascontiguousarray(allc[:, 3:6]),
-                                 np.ascontiguousarray(allc[:, 6:9]),
-                                 np.ascontiguousarray(allc[:, 9:15]),
-                                 np.ascontiguousarray(allc[:, 15]), ptr, idx, side, xb)
+        o = np.lexsort((allc[:, 1], allc[:, 0]))
+        allc = allc[o]
+        self.contacts = contact_list(len(P.r), allc[:, 0].astype(np.int64),
+                                     allc[:, 1].astype(np.int64), allc[:, 2].astype(np.int64),
+                                     allc[:, 3:6], allc[:, 6], allc[:, 8:14], allc[:, 14:20],
+                                     allc[:, 7].astype(np.uint8), xb)
         self._distributed = False
 
     def save_checkpoint(self, path) -> None:

@@ -30,9 +30,12 @@ from .state import (
     I_CONTACTS,
     I_ROD_CONTACT,
     I_ROD_REBOND,
+    IS_BROKEN,
+    IS_REBUILD,
     N_BALL,
     N_CH,
     N_IPRM,
+    N_ISTATE,
     N_PRM,
     P_BALL_M,
     P_BALL_R,
@@ -49,13 +52,14 @@ from .state import (
     P_ROD_BAND,
     P_SKIN,
     P_WALL_RAMP,
+    RED_W,
     ST_BLOWUP,
     Bonds,
     Contacts,
     Particles,
     Walls,
 )
-from .stepper import IS_BROKEN, IS_REBUILD, N_ISTATE, N_SCRATCH, advance, pick_rod_bonded
+from .stepper import advance, pick_rod_bonded
 
 SMALL_SYSTEM = 3000   # particles; below it `threads=0` runs on one thread
 
@@ -170,11 +174,11 @@ class Simulation:
         C = np.array([mat[k].cohesion for k in bm]) if nb else np.zeros(0)
         ta = np.array([mat[k].tan_angle for k in bm]) if nb else np.zeros(0)
         const = bond_constants(D, r[bi], r[bj], Y, nu, C, ta) if nb else np.zeros((0, 11))
-        bptr, bidx, bside = adjacency(n, bi, bj)
+        bptr, bidx, bside, bslot = adjacency(n, bi, bj)
         self.bonds = Bonds(bi, bj, np.ascontiguousarray(D), np.ascontiguousarray(const),
                            np.ones(nb, dtype=np.uint8), np.zeros(nb), np.zeros(nb), np.zeros(nb),
-                           np.full(nb, -1, dtype=np.int64), np.zeros((nb, 3)), np.zeros((nb, 6)),
-                           bptr, bidx, bside)
+                           np.full(nb, -1, dtype=np.int64), np.zeros((2 * nb, 6)),
+                           bptr, bidx, bside, bslot)
         self.bond_material = bm
         # walls
         rod_k = np.zeros(n)
@@ -187,7 +191,7 @@ class Simulation:
             if rod.esys_rebond:
                 rod_tagged = (np.ones(n, bool) if rod.tagged is None else
                               np.asarray(rod.tagged, bool)).astype(np.uint8)
-                pick_rod_bonded(x, rod_tagged, rod.bond_distance, rod_bonded)
+                pick_rod_bonded(x, np.arange(n), rod_tagged, rod.bond_distance, rod_bonded)
             else:
                 rod_bonded = (x[:, 1] < rod.bond_distance).astype(np.uint8)
         self.ball = ball
@@ -251,17 +255,27 @@ class Simulation:
         self.istate = np.zeros(N_ISTATE, dtype=np.int64)
         self.istate[IS_REBUILD] = 1
         e = np.zeros(0, dtype=np.int64)
-        self.contacts = Contacts(e, e, e, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 6)),
-                                 np.zeros(0), np.zeros(n + 1, dtype=np.int64), e,
-                                 np.zeros(0, dtype=np.int8), x.copy())
+        self.contacts = Contacts(e, e, e, np.zeros((0, 3)), np.zeros((0, 6)),
+                                 np.zeros(0, dtype=np.uint8), np.zeros(0),
+                                 np.zeros(n + 1, dtype=np.int64), e, np.zeros(0, dtype=np.int8),
+                                 np.zeros((0, 2), dtype=np.int64), x.copy())
         self.step = 0
         self.record_every = int(record_every)
         self._rec_chunks: list[np.ndarray] = []
         self._rec = np.zeros((4096, N_CH))
-        self._scratch = np.zeros((n, N_SCRATCH))
+        self._set_work_arrays()
         self.threads = threads
         if check_dt:
             self.check_time_step()
+
+    def _set_work_arrays(self):
+        """The serial run's index lists (every particle, every bond, one owner) and its
+        reduction buffer (one block)."""
+        n, nb = len(self.particles.r), len(self.bonds.i)
+        self._part_ids = np.arange(n, dtype=np.int64)
+        self._bond_ids = np.arange(nb, dtype=np.int64)
+        self._owner = np.zeros(n, dtype=np.int64)
+        self._red = np.zeros((1, n + 2, RED_W))
 
     # --- checks ---------------------------------------------------------------------
     def critical_time_step(self) -> float:
@@ -307,7 +321,8 @@ class Simulation:
             status, done, nrec, C = advance(self.particles, self.bonds, self.contacts,
                                             self.walls, self.ball_state, self.prm, self.iprm,
                                             self.istate, self.step, left, self._rec,
-                                            self.record_every, 0, self._scratch)
+                                            self.record_every, 0, self._part_ids,
+                                            self._bond_ids, self._owner, self._red)
             self.contacts = C
             self.step += done
             left -= done
@@ -341,6 +356,25 @@ class Simulation:
     @property
     def n_broken(self) -> int:
         return int(self.istate[IS_BROKEN])
+
+    @property
+    def bond_loads(self) -> tuple:
+        """Per bond of the last step (world frame): the force on its particle i (M, 3)
+        and the moments on i and j (M, 6); zeros for broken bonds."""
+        B = self.bonds
+        s1, s2 = B.slot[:, 0], B.slot[:, 1]
+        return B.load[s1, :3].copy(), np.concatenate([B.load[s1, 3:], B.load[s2, 3:]], axis=1)
+
+    @property
+    def contact_loads(self) -> tuple:
+        """Per candidate pair of the last step: the force on its first particle (K, 3)
+        and the moments on both (K, 6); zeros for pairs not touching."""
+        C = self.contacts
+        s1, s2 = C.slot[:, 0], C.slot[:, 1]
+        on = (C.live[s1] != 0)[:, None]
+        F = np.where(on, C.load[s1, :3], 0.0)
+        M = np.where(on, np.concatenate([C.load[s1, 3:], C.load[s2, 3:]], axis=1), 0.0)
+        return F, M
 
     @property
     def ball_position(self) -> np.ndarray:
@@ -398,6 +432,11 @@ class Simulation:
     def load_checkpoint(self, path) -> None:
         """Restore a state saved by save_checkpoint into this (same-sized) simulation."""
         with np.load(path) as z:
+            if "b_load" not in z.files:
+                raise SimulationError(
+                    f"{path}: checkpoint written by an older silcsim (no per-slot loads); "
+                    f"rerun the simulation from the start")
+
             def grab(prefix, nt):
                 return type(nt)(*[np.array(z[prefix + f]) for f in nt._fields])
             self.particles = grab("p_", self.particles)
@@ -412,3 +451,4 @@ class Simulation:
             rec = np.array(z["records"])
             self._rec_chunks = [rec] if len(rec) else []
             self.dt = float(self.prm[P_DT])
+        self._set_work_arrays()

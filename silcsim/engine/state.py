@@ -28,11 +28,11 @@ class Bonds(NamedTuple):
     energy: np.ndarray     # (M,) stored energy of the last step (ESyS's field, SPEC 3.2)
     bend: np.ndarray       # (M,) mb^2/2kb: added to `energy` gives the work-consistent energy
     break_step: np.ndarray  # (M,) int64 step at which the bond was removed, -1 intact
-    F: np.ndarray          # (M,3) force on i (world)
-    M: np.ndarray          # (M,6) moments on i and j (world)
-    ptr: np.ndarray        # CSR per particle
-    idx: np.ndarray
-    side: np.ndarray
+    load: np.ndarray       # (2M,6) force and moment (world) on each CSR slot's particle
+    ptr: np.ndarray        # CSR per particle: slots ptr[i]..ptr[i+1]-1 of particle i
+    idx: np.ndarray        # bond of each slot
+    side: np.ndarray       # 0: the particle is the bond's i, 1: its j
+    slot: np.ndarray       # (M,2) the slots of each bond's i and j
 
 
 class Contacts(NamedTuple):
@@ -40,12 +40,13 @@ class Contacts(NamedTuple):
     j: np.ndarray
     bond: np.ndarray    # (K,) bond joining the pair, intact at the last build, or -1
     T: np.ndarray       # (K,3) tangential spring (history)
-    F: np.ndarray       # (K,3) force on i
-    M: np.ndarray       # (K,6) moments on i and j
-    energy: np.ndarray  # (K,)
-    ptr: np.ndarray     # CSR per particle
+    load: np.ndarray    # (2K,6) force and moment on each CSR slot's particle (when live)
+    live: np.ndarray    # (2K,) uint8: the slot's pair is touching (its load is current)
+    energy: np.ndarray  # (K,) elastic energy of touching pairs, 0 otherwise
+    ptr: np.ndarray     # CSR per particle (as Bonds)
     idx: np.ndarray
     side: np.ndarray
+    slot: np.ndarray    # (K,2)
     x_build: np.ndarray  # (N,3) positions at the last build
 
 
@@ -84,3 +85,16 @@ N_CH = len(CHANNELS)
 
 # stepper status codes
 ST_DONE, ST_BUFFER_FULL, ST_BLOWUP = 0, 1, 2
+
+# integer run state (istate)
+IS_REBUILD, IS_NREBUILD, IS_BROKEN = range(3)
+N_ISTATE = 3
+
+# A step's reduction block (one per MPI rank; a serial run is one rank): row 0 holds
+# dense partial sums, each further row one particle touching a wall or the ball (these
+# "sparse" channels are summed exactly in particle order, so a dynamic ball moves the
+# same way whatever the decomposition).
+(H_KE, H_KROT, H_PE, H_DISP2, H_NBRK, H_BOND_E, H_BEND, H_CONT_E, H_TOUCH) = range(9)
+(R_IDX, R_ROD_F, R_ROD_E, R_BFX, R_BFY, R_BFZ, R_BALL_E, R_TOP_F) = range(8)
+RED_W = 9
+PARTICLE_CHUNK = 2048   # particles per parallel chunk (fixed: deterministic sums)

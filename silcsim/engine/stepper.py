@@ -1,18 +1,27 @@
-"""The time loop (SPEC 3.1 order, as ESyS): per step
-1. pre-step: move a kinematic ball by f(k) v0 dt,
-2. update interactions: remove bonds whose criterion exceeded 1 in the previous step,
-   rebuild the neighbour list if a particle moved more than skin/2,
-3. forces: bonds, contacts, rod, ball, gravity (per-interaction results gathered per
-   particle: race-free and independent of the thread count),
-4. integrate (semi-implicit Euler), record.
+"""The time step (SPEC 3.1 order, as ESyS), written once for the serial and the MPI run.
+
+A step is three stages. The serial `advance` runs them back to back in one compiled loop
+over all particles; silcsim.engine.mpi runs the same functions over a rank's own
+particles, bonds and pairs, with communication between them:
+
+1. `step_start`: move a kinematic ball / the platens by f(k) v0 dt; remove the bonds
+   whose criterion exceeded 1 in the previous step. Then, when flagged, the neighbour
+   rebuild (serial: `rebuild_contacts`; MPI: migration and halo first).
+2. `step_forces`: bonds, contacts (each pair's load into its particles' CSR slots),
+   then per particle: gather its slots (bonds, then contacts: a fixed order, so the
+   result does not depend on the thread count or the decomposition), rod, ball,
+   gravity, integrate (semi-implicit Euler); fill the step's reduction block.
+   (MPI: refresh the ghosts, all-gather the reduction blocks.)
+3. `step_end`: combine the reduction blocks, move a free ball, set the rebuild
+   trigger, check for blow-up, record.
 """
 import math
 
 import numpy as np
 from numba import njit, prange
 
-from .bonds import bond_forces
-from .contacts import contact_forces
+from .bonds import BOND_LANES, bond_forces
+from .contacts import PAIR_CHUNK, contact_forces
 from .neighbours import adjacency, build_pairs, carry_history, find_pair_bonds
 from .state import (
     B_FX,
@@ -28,11 +37,23 @@ from .state import (
     BALL_DYNAMIC,
     BALL_KINEMATIC,
     BALL_NONE,
+    H_BEND,
+    H_BOND_E,
+    H_CONT_E,
+    H_DISP2,
+    H_KE,
+    H_KROT,
+    H_NBRK,
+    H_PE,
+    H_TOUCH,
     I_BALL_MODE,
     I_CONTACT_DELAY,
     I_CONTACTS,
     I_ROD_CONTACT,
     I_ROD_REBOND,
+    IS_BROKEN,
+    IS_NREBUILD,
+    IS_REBUILD,
     P_BALL_M,
     P_BALL_R,
     P_BALL_RAMP,
@@ -50,21 +71,22 @@ from .state import (
     P_ROD_BAND,
     P_SKIN,
     P_WALL_RAMP,
+    PARTICLE_CHUNK,
+    R_BALL_E,
+    R_BFX,
+    R_BFY,
+    R_BFZ,
+    R_IDX,
+    R_ROD_E,
+    R_ROD_F,
+    R_TOP_F,
+    RED_W,
     ST_BLOWUP,
     ST_BUFFER_FULL,
     ST_DONE,
     Contacts,
 )
 from .walls import ball_contact_force, platen_glue_force, rod_force
-
-# per-particle scratch columns, reduced every step
-(S_ROD_F, S_ROD_E, S_BFX, S_BFY, S_BFZ, S_BALL_E, S_KE, S_KROT, S_PE, S_DISP2,
- S_TOP_F) = range(11)
-N_SCRATCH = 11
-# integer run state (istate)
-IS_REBUILD, IS_NREBUILD, IS_BROKEN = range(3)
-N_ISTATE = 3
-_CHUNK = 2048
 
 
 @njit(cache=True)
@@ -134,75 +156,120 @@ def write_record(row, k, dt, ball, wall_d, rod_f, top_f, rod_e, ball_e, intact, 
     row[22] = wall_d[1]
 
 
-@njit(cache=True, inline="always")
-def gather_pair_loads(i, ptr, idx, side, F, M, fx, fy, fz, mx, my, mz):
-    """Add the forces and moments of particle i's pairs (bonds or contacts, through the
-    CSR ptr/idx/side) to the running sums, in CSR order: the same order on every thread
-    count and rank. A pair's force acts +F on its first particle, -F on its second; M
-    holds the moment on each (columns 0-2 and 3-5)."""
-    for s in range(ptr[i], ptr[i + 1]):
-        b = idx[s]
-        if side[s] == 0:
-            fx += F[b, 0]
-            fy += F[b, 1]
-            fz += F[b, 2]
-            mx += M[b, 0]
-            my += M[b, 1]
-            mz += M[b, 2]
-        else:
-            fx -= F[b, 0]
-            fy -= F[b, 1]
-            fz -= F[b, 2]
-            mx += M[b, 3]
-            my += M[b, 4]
-            mz += M[b, 5]
-    return fx, fy, fz, mx, my, mz
-
-
 @njit(cache=True)
 def kinematic_ball_step(k, ramp_steps, v0, dt):
     """Ball displacement (downward, mm) at the start of step k: f(k) v0 dt, f = min(k/ramp, 1)."""
     f = 1.0 if ramp_steps <= 0 else min(k / ramp_steps, 1.0)
     return f * v0 * dt
 
+# --- stage 1 -----------------------------------------------------------------------------
+@njit(cache=True, parallel=True)
+def remove_failed_bonds(k, B, bond_ids, owner, me):
+    """Bonds whose criterion exceeded 1 in the previous step are removed at the start of
+    step k (SPEC 3.2). Returns how many of them have their first particle owned by `me`."""
+    nb = len(bond_ids)
+    nch = (nb + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
+    cnt = np.zeros(max(nch, 1), dtype=np.int64)
+    alive, crit, brk, bi = B.alive, B.crit, B.break_step, B.i
+    for c in prange(nch):
+        m = 0
+        for s in range(c * PARTICLE_CHUNK, min(nb, (c + 1) * PARTICLE_CHUNK)):
+            b = bond_ids[s]
+            if alive[b] and crit[b] > 1.0:
+                alive[b] = 0
+                brk[b] = k
+                if owner[bi[b]] == me:
+                    m += 1
+        cnt[c] = m
+    return cnt.sum()
+
 
 @njit(cache=True)
-def rebuild_contacts(x, r, skin, rmax, bi, bj, bptr, bidx, bside, alive, C):
-    """New candidate-pair list with the tangential history carried over."""
-    ci, cj = build_pairs(x, r, skin, rmax)
-    T = carry_history(C.i, C.j, C.T, ci, cj)
-    cbond = find_pair_bonds(ci, cj, bptr, bidx, bside, bi, bj)
+def step_start(k, B, W, ball, prm, iprm, bond_ids, owner, me):
+    """Stage 1 of step k: the prescribed motions, then the bond removals.
+    Returns (ball displacement, bonds removed whose first particle is owned)."""
+    dt = prm[P_DT]
+    dyb = 0.0
+    if iprm[I_BALL_MODE] == BALL_KINEMATIC:
+        dyb = -kinematic_ball_step(k, prm[P_BALL_RAMP], prm[P_BALL_V0], dt)
+        ball[B_Y] += dyb
+        ball[B_VY] = dyb / dt
+    # prescribed platen motion (UCS / tension): ramped like the ball
+    for wi in range(2):
+        if W.wall_v[wi] != 0.0:
+            W.wall_d[wi] += kinematic_ball_step(k, prm[P_WALL_RAMP], W.wall_v[wi], dt)
+    return dyb, remove_failed_bonds(k, B, bond_ids, owner, me)
+
+
+@njit(cache=True)
+def contacts_from_pairs(x, ci, cj, old_i, old_j, old_T, B):
+    """The contact list of the candidate pairs (ci, cj) (sorted by (i, j)): tangential
+    history carried over from the old sorted list, the intact bond of each pair, CSR."""
+    T = carry_history(old_i, old_j, old_T, ci, cj)
+    cbond = find_pair_bonds(ci, cj, B.ptr, B.idx, B.side, B.i, B.j)
     for p in range(len(cbond)):
-        if cbond[p] >= 0 and not alive[cbond[p]]:
+        if cbond[p] >= 0 and not B.alive[cbond[p]]:
             cbond[p] = -1
-    ptr, idx, side = adjacency(x.shape[0], ci, cj)
+    ptr, idx, side, slot = adjacency(x.shape[0], ci, cj)
     k = len(ci)
-    return Contacts(ci, cj, cbond, T, np.zeros((k, 3)), np.zeros((k, 6)), np.zeros(k),
-                    ptr, idx, side, x.copy())
+    return Contacts(ci, cj, cbond, T, np.zeros((2 * k, 6)), np.zeros(2 * k, dtype=np.uint8),
+                    np.zeros(k), ptr, idx, side, slot, x.copy())
 
 
 @njit(cache=True)
-def pick_rod_bonded(x, tagged, band, bonded):
+def rebuild_contacts(x, r, skin, rmax, B, C):
+    """New candidate-pair list of all particles (the serial neighbour rebuild)."""
+    ci, cj = build_pairs(x, r, skin, rmax)
+    return contacts_from_pairs(x, ci, cj, C.i, C.j, C.T, B)
+
+
+@njit(cache=True)
+def pick_rod_bonded(x, ids, tagged, band, bonded):
     """ESyS re-pick (SPEC 3.4 esys_rebond): tagged particles whose centre is within band."""
-    for i in range(x.shape[0]):
+    for s in range(len(ids)):
+        i = ids[s]
         bonded[i] = 1 if (tagged[i] and x[i, 1] < band) else 0
+
+
+# --- stage 2 -----------------------------------------------------------------------------
+@njit(cache=True, inline="always")
+def gather_slots(lo, hi, load, fx, fy, fz, mx, my, mz):
+    """Add the loads of CSR slots lo..hi-1 to the running sums, in slot order."""
+    for s in range(lo, hi):
+        fx += load[s, 0]
+        fy += load[s, 1]
+        fz += load[s, 2]
+        mx += load[s, 3]
+        my += load[s, 4]
+        mz += load[s, 5]
+    return fx, fy, fz, mx, my, mz
+
+
+@njit(cache=True, inline="always")
+def gather_live_slots(lo, hi, load, live, fx, fy, fz, mx, my, mz):
+    """gather_slots over the live (touching) slots only."""
+    for s in range(lo, hi):
+        if live[s]:
+            fx += load[s, 0]
+            fy += load[s, 1]
+            fz += load[s, 2]
+            mx += load[s, 3]
+            my += load[s, 4]
+            mz += load[s, 5]
+    return fx, fy, fz, mx, my, mz
 
 
 @njit(cache=True, inline="always")
 def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
-                  use_contacts, rod_contact, d_bottom, d_top, scratch):
-    """Gather the forces on particle i (bond-index, then contact-pair order), add rod,
-    ball and gravity, integrate (SPEC 3.1), fill its scratch row."""
-    fx = 0.0
-    fy = 0.0
-    fz = 0.0
-    mx = 0.0
-    my = 0.0
-    mz = 0.0
-    fx, fy, fz, mx, my, mz = gather_pair_loads(i, B.ptr, B.idx, B.side, B.F, B.M,
-                                               fx, fy, fz, mx, my, mz)
+                  use_contacts, rod_contact, d_bottom, d_top):
+    """Gather the loads on particle i (its bond slots, then its live contact slots), add
+    rod, ball and gravity, integrate (SPEC 3.1). Returns its wall and ball terms (rod
+    force and energy, ball force and energy, top platen force) and its kinetic,
+    rotational and gravity energies and squared displacement since the last build."""
+    fx, fy, fz, mx, my, mz = gather_slots(B.ptr[i], B.ptr[i + 1], B.load,
+                                          0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if use_contacts:
-        fx, fy, fz, mx, my, mz = gather_pair_loads(i, C.ptr, C.idx, C.side, C.F, C.M,
+        fx, fy, fz, mx, my, mz = gather_live_slots(C.ptr[i], C.ptr[i + 1], C.load, C.live,
                                                    fx, fy, fz, mx, my, mz)
     fr, er = rod_force(x[i, 1], P.x0[i, 1], P.r[i], W.rod_k[i], W.rod_bonded[i] != 0,
                        rod_contact, d_bottom)
@@ -270,22 +337,17 @@ def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, 
     d0 = x[i, 0] - C.x_build[i, 0]
     d1 = x[i, 1] - C.x_build[i, 1]
     d2 = x[i, 2] - C.x_build[i, 2]
-    scratch[i, S_ROD_F] = fr
-    scratch[i, S_ROD_E] = er
-    scratch[i, S_BFX] = -bfx
-    scratch[i, S_BFY] = -bfy
-    scratch[i, S_BFZ] = -bfz
-    scratch[i, S_BALL_E] = be
-    scratch[i, S_KE] = 0.5 * m * (va0 * va0 + va1 * va1 + va2 * va2)
-    scratch[i, S_KROT] = 0.5 * P.inertia[i] * (wa0 * wa0 + wa1 * wa1 + wa2 * wa2)
-    scratch[i, S_PE] = pe
-    scratch[i, S_DISP2] = d0 * d0 + d1 * d1 + d2 * d2
-    scratch[i, S_TOP_F] = -ft
+    ke = 0.5 * m * (va0 * va0 + va1 * va1 + va2 * va2)
+    krot = 0.5 * P.inertia[i] * (wa0 * wa0 + wa1 * wa1 + wa2 * wa2)
+    return fr, er, bfx, bfy, bfz, be, ft, ke, krot, pe, d0 * d0 + d1 * d1 + d2 * d2
 
 
 @njit(cache=True, parallel=True)
-def update_particles(P, B, C, W, ball, prm, iprm, scratch):
-    """Gather forces per particle, add rod, ball and gravity, integrate (SPEC 3.1)."""
+def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out):
+    """particle_step for the particles `ids`, in chunks of PARTICLE_CHUNK: per chunk the
+    dense sums part[c] = (kinetic, rotational, gravity energy, max squared displacement),
+    and the rows of its particles touching a wall or the ball written to out[1 + lo:]
+    (lo: the chunk's first position), wcount[c] of them."""
     dt = prm[P_DT]
     mode = iprm[I_BALL_MODE]
     use_contacts = iprm[I_CONTACTS] != 0
@@ -298,140 +360,193 @@ def update_particles(P, B, C, W, ball, prm, iprm, scratch):
     # arrays are taken out of the named tuples first: numba drops writes made through a
     # named-tuple field inside prange
     x, v, q, w, Fp, Mp = P.x, P.v, P.q, P.w, P.F, P.M
-    for i in prange(x.shape[0]):
-        particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
-                      use_contacts, rod_contact, d_bottom, d_top, scratch)
-
-
-@njit(cache=True, parallel=True)
-def update_particles_ids(P, B, C, W, ball, prm, iprm, scratch, ids):
-    """update_particles for the particles `ids` only (a domain's own: silcsim.engine.mpi)."""
-    dt = prm[P_DT]
-    mode = iprm[I_BALL_MODE]
-    use_contacts = iprm[I_CONTACTS] != 0
-    rod_contact = iprm[I_ROD_CONTACT] != 0
-    c = (ball[B_X], ball[B_Y], ball[B_Z])
-    ball_r = prm[P_BALL_R]
-    gx, gy, gz = prm[P_GX], prm[P_GY], prm[P_GZ]
-    d_bottom = W.wall_d[0]
-    d_top = W.wall_d[1]
-    x, v, q, w, Fp, Mp = P.x, P.v, P.q, P.w, P.F, P.M
-    for s in prange(len(ids)):
-        particle_step(ids[s], x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt,
-                      mode, use_contacts, rod_contact, d_bottom, d_top, scratch)
-
-
-@njit(cache=True, parallel=True)
-def chunked_column_sums(a, maxcol):
-    """Column sums of a (n, k) array in fixed chunks (deterministic for any thread count);
-    column maxcol (if >= 0) is reduced by max instead."""
-    n, k = a.shape
-    nch = (n + _CHUNK - 1) // _CHUNK
-    part = np.zeros((nch, k))
-    for c in prange(nch):
-        lo = c * _CHUNK
-        hi = min(n, lo + _CHUNK)
-        for i in range(lo, hi):
-            for j in range(k):
-                if j == maxcol:
-                    part[c, j] = max(part[c, j], a[i, j])
-                else:
-                    part[c, j] += a[i, j]
-    out = np.zeros(k)
-    for c in range(nch):
-        for j in range(k):
-            if j == maxcol:
-                out[j] = max(out[j], part[c, j])
-            else:
-                out[j] += part[c, j]
-    return out
-
-
-@njit(cache=True, parallel=True)
-def chunked_sum(a):
-    n = a.shape[0]
-    nch = (n + _CHUNK - 1) // _CHUNK
-    part = np.zeros(nch)
-    for c in prange(nch):
-        s = 0.0
-        for i in range(c * _CHUNK, min(n, (c + 1) * _CHUNK)):
-            s += a[i]
-        part[c] = s
-    s = 0.0
-    for c in range(nch):
-        s += part[c]
-    return s
+    n = len(ids)
+    nch = (n + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
+    for ch in prange(nch):
+        lo = ch * PARTICLE_CHUNK
+        ke = 0.0
+        krot = 0.0
+        pe = 0.0
+        dmax = 0.0
+        cnt = 0
+        for s in range(lo, min(n, lo + PARTICLE_CHUNK)):
+            i = ids[s]
+            fr, er, bfx, bfy, bfz, be, ft, kei, kri, pei, d2 = particle_step(
+                i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
+                use_contacts, rod_contact, d_bottom, d_top)
+            ke += kei
+            krot += kri
+            pe += pei
+            dmax = max(dmax, d2)
+            if (fr != 0.0 or er != 0.0 or bfx != 0.0 or bfy != 0.0 or bfz != 0.0
+                    or be != 0.0 or ft != 0.0):
+                row = 1 + lo + cnt
+                out[row, R_IDX] = i
+                out[row, R_ROD_F] = fr
+                out[row, R_ROD_E] = er
+                out[row, R_BFX] = -bfx
+                out[row, R_BFY] = -bfy
+                out[row, R_BFZ] = -bfz
+                out[row, R_BALL_E] = be
+                out[row, R_TOP_F] = -ft
+                out[row, RED_W - 1] = 0.0
+                cnt += 1
+        part[ch, 0] = ke
+        part[ch, 1] = krot
+        part[ch, 2] = pe
+        part[ch, 3] = dmax
+        wcount[ch] = cnt
 
 
 @njit(cache=True)
-def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, nrec, scratch):
-    """Run up to nsteps steps from global step index step0.
+def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk, record,
+                out):
+    """Stage 2: the loads of the bonds `bond_ids` and of the contact list, then the
+    particles `part_ids`. Fills the reduction block `out` (len(part_ids) + 1 rows at
+    least): out[0] the dense sums, out[1:nrows] the wall/ball rows in particle order.
+    Returns nrows. With `record` the bond and contact energies are summed too (over
+    the bonds and pairs whose first particle has owner `me`)."""
+    nbid = len(bond_ids)
+    epart = np.zeros((max(1, (nbid + BOND_LANES - 1) // BOND_LANES), 2))
+    bond_forces(bond_ids, P.x, P.q, B.i, B.j, B.D, B.const, B.alive, B.slot, B.load,
+                B.crit, B.energy, B.bend, record, owner, me, epart)
+    use_contacts = iprm[I_CONTACTS] != 0
+    cpart = np.zeros((max(1, (len(C.i) + PAIR_CHUNK - 1) // PAIR_CHUNK), 2))
+    if use_contacts:
+        contact_forces(P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive,
+                       iprm[I_CONTACT_DELAY] != 0, C.T, prm[P_CY], prm[P_CNU], prm[P_MU_S],
+                       prm[P_MU_D], prm[P_DT], C.slot, C.load, C.live, C.energy, owner, me,
+                       cpart)
+    n = len(part_ids)
+    nch = (n + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
+    part = np.zeros((max(nch, 1), 4))
+    wcount = np.zeros(max(nch, 1), dtype=np.int64)
+    integrate_particles(part_ids, P, B, C, W, ball, prm, iprm, part, wcount, out)
+    row = 1
+    for ch in range(nch):
+        lo = 1 + ch * PARTICLE_CHUNK
+        for t in range(wcount[ch]):
+            if row != lo + t:
+                for col in range(RED_W):
+                    out[row, col] = out[lo + t, col]
+            row += 1
+    for col in range(RED_W):
+        out[0, col] = 0.0
+    for ch in range(nch):
+        out[0, H_KE] += part[ch, 0]
+        out[0, H_KROT] += part[ch, 1]
+        out[0, H_PE] += part[ch, 2]
+        out[0, H_DISP2] = max(out[0, H_DISP2], part[ch, 3])
+    out[0, H_NBRK] = nbrk
+    if record:
+        for t in range(len(epart)):
+            out[0, H_BOND_E] += epart[t, 0]
+            out[0, H_BEND] += epart[t, 1]
+        for t in range(len(cpart)):
+            out[0, H_CONT_E] += cpart[t, 0]
+            out[0, H_TOUCH] += cpart[t, 1]
+    return row
+
+
+# --- stage 3 -----------------------------------------------------------------------------
+@njit(cache=True)
+def step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
+    """Stage 3: combine the reduction blocks (identically on every rank; red[r, 0, 0] is
+    block r's length, red[r, 1:1 + length] the block), move a free ball, set the rebuild
+    trigger, check for blow-up, record. Returns (status, nrec)."""
+    nr = red.shape[0]
+    dense = np.zeros(RED_W)
+    d2 = 0.0
+    nsp = 0
+    for r in range(nr):
+        for c in range(RED_W):
+            if c == H_DISP2:
+                d2 = max(d2, red[r, 1, c])
+            else:
+                dense[c] += red[r, 1, c]
+        nsp += int(red[r, 0, 0]) - 1
+    rows = np.empty((nsp, 2), dtype=np.int64)
+    key = np.empty(nsp)
+    m = 0
+    for r in range(nr):
+        for s in range(2, int(red[r, 0, 0]) + 1):
+            rows[m, 0] = r
+            rows[m, 1] = s
+            key[m] = red[r, s, R_IDX]
+            m += 1
+    order = np.argsort(key, kind="mergesort")
+    # the wall and ball sums: sequential within each chunk of PARTICLE_CHUNK particle
+    # indices, then over the chunks (the serial chunk order, whatever the decomposition)
+    sums = np.zeros(8)
+    part = np.zeros(8)
+    cur = -1
+    for t in range(nsp):
+        r = rows[order[t], 0]
+        s = rows[order[t], 1]
+        ch = int(red[r, s, R_IDX]) // PARTICLE_CHUNK
+        if ch != cur:
+            if cur >= 0:
+                for c in range(1, 8):
+                    sums[c] += part[c]
+            for c in range(1, 8):
+                part[c] = 0.0
+            cur = ch
+        for c in range(1, 8):
+            part[c] += red[r, s, c]
+    if cur >= 0:
+        for c in range(1, 8):
+            sums[c] += part[c]
+    istate[IS_BROKEN] += int(dense[H_NBRK])
+    dt = prm[P_DT]
+    mode = iprm[I_BALL_MODE]
+    fbx, fby, fbz = sums[R_BFX], sums[R_BFY], sums[R_BFZ]
+    ball_ke, ball_pe = ball_step(mode, ball, prm, fbx, fby, fbz, dyb)
+    skin = prm[P_SKIN]
+    if d2 > 0.25 * skin * skin:
+        istate[IS_REBUILD] = 1
+    ke = dense[H_KE] + dense[H_KROT]
+    if not (ke < prm[P_KE_LIMIT]):  # NaN or exploding
+        return ST_BLOWUP, nrec
+    if k % rec_every == 0:
+        write_record(rec[nrec], k, dt, ball, W.wall_d, sums[R_ROD_F], sums[R_TOP_F],
+                     sums[R_ROD_E], sums[R_BALL_E], nb - istate[IS_BROKEN], dense[H_KE],
+                     dense[H_KROT], dense[H_BOND_E], dense[H_BOND_E] + dense[H_BEND],
+                     dense[H_CONT_E], dense[H_TOUCH], dense[H_PE] + ball_pe, ball_ke)
+        nrec += 1
+    return ST_DONE, nrec
+
+
+# --- the serial run ----------------------------------------------------------------------
+@njit(cache=True)
+def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, nrec,
+            part_ids, bond_ids, owner, red):
+    """Run up to nsteps steps from global step index step0 over all particles (the three
+    stages back to back; red is the (1, N + 2, RED_W) reduction buffer).
 
     Returns (status, steps_done, nrec, C): C is the (possibly rebuilt) contact list.
     Stops early when the record buffer is full or the run blows up.
     """
-    dt = prm[P_DT]
-    mode = iprm[I_BALL_MODE]
-    skin = prm[P_SKIN]
-    half_skin2 = 0.25 * skin * skin
     nb = len(B.i)
-    use_contacts = iprm[I_CONTACTS] != 0
+    blk = red[0, 1:]
     for s in range(nsteps):
         k = step0 + s
-        dyb = 0.0
-        if mode == BALL_KINEMATIC:
-            dyb = -kinematic_ball_step(k, prm[P_BALL_RAMP], prm[P_BALL_V0], dt)
-            ball[B_Y] += dyb
-            ball[B_VY] = dyb / dt
-        # prescribed platen motion (UCS / tension): ramped like the ball
-        for wi in range(2):
-            if W.wall_v[wi] != 0.0:
-                W.wall_d[wi] += kinematic_ball_step(k, prm[P_WALL_RAMP], W.wall_v[wi], dt)
-        # bonds that failed in the previous step are removed now
-        for b in range(nb):
-            if B.alive[b] and B.crit[b] > 1.0:
-                B.alive[b] = 0
-                B.break_step[b] = k
-                istate[IS_BROKEN] += 1
+        dyb, nbrk = step_start(k, B, W, ball, prm, iprm, bond_ids, owner, 0)
         if istate[IS_REBUILD]:
-            if use_contacts:
-                C = rebuild_contacts(P.x, P.r, skin, prm[P_RMAX], B.i, B.j, B.ptr, B.idx,
-                                     B.side, B.alive, C)
+            if iprm[I_CONTACTS] != 0:
+                C = rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C)
             else:
                 C.x_build[:, :] = P.x
             if iprm[I_ROD_REBOND]:
-                pick_rod_bonded(P.x, W.rod_tagged, prm[P_ROD_BAND], W.rod_bonded)
+                pick_rod_bonded(P.x, part_ids, W.rod_tagged, prm[P_ROD_BAND], W.rod_bonded)
             istate[IS_REBUILD] = 0
             istate[IS_NREBUILD] += 1
-        bond_forces(P.x, P.q, B.i, B.j, B.D, B.const, B.alive, B.F, B.M, B.crit, B.energy,
-                    B.bend)
-        if use_contacts:
-            contact_forces(P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive,
-                           iprm[I_CONTACT_DELAY] != 0, C.T, prm[P_CY],
-                           prm[P_CNU], prm[P_MU_S], prm[P_MU_D], dt, C.F, C.M, C.energy)
-        update_particles(P, B, C, W, ball, prm, iprm, scratch)
-        sums = chunked_column_sums(scratch, S_DISP2)
-        fbx, fby, fbz = sums[S_BFX], sums[S_BFY], sums[S_BFZ]
-        ball_ke, ball_pe = ball_step(mode, ball, prm, fbx, fby, fbz, dyb)
-        if sums[S_DISP2] > half_skin2:
-            istate[IS_REBUILD] = 1
-        ke = sums[S_KE] + sums[S_KROT]
-        if not (ke < prm[P_KE_LIMIT]):  # NaN or exploding
+        record = k % rec_every == 0
+        red[0, 0, 0] = step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, 0,
+                                   nbrk, record, blk)
+        status, nrec = step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every,
+                                dyb, nb)
+        if status == ST_BLOWUP:
             return ST_BLOWUP, s + 1, nrec, C
-        if k % rec_every == 0:
-            ce = 0.0
-            nt = 0
-            if use_contacts:
-                ce = chunked_sum(C.energy)
-                for p in range(len(C.i)):
-                    if C.energy[p] > 0.0:
-                        nt += 1
-            bond_e = chunked_sum(B.energy)
-            write_record(rec[nrec], k, dt, ball, W.wall_d, sums[S_ROD_F], sums[S_TOP_F],
-                         sums[S_ROD_E], sums[S_BALL_E], nb - istate[IS_BROKEN], sums[S_KE],
-                         sums[S_KROT], bond_e, bond_e + chunked_sum(B.bend), ce, nt,
-                         sums[S_PE] + ball_pe, ball_ke)
-            nrec += 1
-            if nrec == rec.shape[0]:
-                return ST_BUFFER_FULL, s + 1, nrec, C
+        if nrec == rec.shape[0]:
+            return ST_BUFFER_FULL, s + 1, nrec, C
     return ST_DONE, nsteps, nrec, C

@@ -250,7 +250,7 @@ def _write_snapshot(sim, spec, out, cfg):
     touching = C.energy > 0
     pi = np.concatenate([B.i[alive], C.i[touching]])
     pj = np.concatenate([B.j[alive], C.j[touching]])
-    f = np.concatenate([B.F[alive], C.F[touching]])
+    f = np.concatenate([sim.bond_loads[0][alive], sim.contact_loads[0][touching]])
     centres, stress, counts = voxel_stress(x, spec.radii, pi, pj, f)
     h = float(np.min(np.diff(np.unique(centres[:, 0])))) if len(centres) > 1 else spec.r_max
     vox = Specimen(positions=centres, radii=np.full(len(centres), 0.5 * h))
