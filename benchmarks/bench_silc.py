@@ -1,0 +1,159 @@
+"""The whole SILC test, end to end: silcsim, and with --esys ESyS-Particle on the same
+specimen with the same parameters, in the same run (speed ratios are only meaningful
+side by side on one machine).
+
+    python benchmarks/bench_silc.py --json                  # silcsim only
+    python benchmarks/bench_silc.py --esys --json           # + ESyS-Particle, the ratio
+    python benchmarks/bench_silc.py --resolution 0.032 --esys --json   # thesis resolution
+
+The specimen is the ESyS-packed 10 mm cylinder carried in tests/data/esys (5,126 spheres,
+Rmax 0.64 mm) with configs/esys-reference.yaml (ESyS's rod behaviour, kinematic ball,
+0.35 ms after contact), or with --resolution a silcsim-packed cylinder at that Rmax/L,
+written as .geo for ESyS. silcsim times `run_job` (specimen set-up, the run, the analysis
+and the output files) after a warm-up that compiles the kernels; ESyS times its whole
+process (`mpirun -np 2 esysparticle`: the master and one worker, its fastest set-up on 2
+cores), every step from the ball's release, as the thesis's scripts do. silcsim skips
+the ball's free flight, which is part of the ratio (reported separately).
+ESyS-Particle: apt-get install -y esys-particle.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+GEO = ROOT / "tests" / "data" / "esys" / "silc_r064.geo"
+CONFIG = ROOT / "configs" / "esys-reference.yaml"
+ESYS_SCRIPT = HERE / "esys_silc" / "esys_silc_sim.py"
+MPIRUN = "/usr/bin/mpirun"      # Open MPI: the MPI ESyS is built against
+
+
+def silcsim_config(geo: Path, r_min: float, r_max: float, stop: str, threads: int):
+    from silcsim.config import load_config
+    sets = [f"specimen.from_geo={geo}", f"specimen.r_min={r_min}", f"specimen.r_max={r_max}",
+            f"run.threads={threads}"]
+    if stop != "fixed":
+        sets.append(f"run.stop={stop}")
+    return load_config(CONFIG, sets)
+
+
+def pack_geo(resolution: float, folder: Path):
+    """A silcsim-packed cylinder at `resolution`, as .geo (tag 2: the rod band)."""
+    from silcsim.config import load_config
+    from silcsim.specimen import build_specimen
+    from silcsim.specimen.geo import write_geo
+    cfg = load_config(CONFIG, [f"specimen.resolution={resolution}"])
+    spec = build_specimen(cfg)
+    geo = folder / f"silc_{resolution:g}.geo"
+    write_geo(spec, geo)
+    s = cfg["specimen"]
+    r_max = s["resolution"] * max(s["diameter"], s["length"])
+    return geo, r_max / s["radius_ratio"], r_max
+
+
+def run_silcsim(cfg, out: Path):
+    from silcsim.experiments import run_job
+    warm = json.loads(json.dumps(cfg))
+    warm["run"]["stop"] = "fixed"
+    warm["run"]["duration"] = 0.002
+    run_job(warm, out / "warmup", progress=False)        # compiles (or loads) the kernels
+    t0 = time.perf_counter()
+    row = run_job(cfg, out / "run", progress=False)
+    wall = time.perf_counter() - t0
+    return row, wall
+
+
+def run_esys(cfg, row, geo: Path, r_min: float, r_max: float, folder: Path):
+    m, b = cfg["material"], cfg["ball"]
+    case = dict(geo=str(geo), steps=int(row["steps"]), dt=float(row["dt_ms"]),
+                r_min=r_min, r_max=r_max, skin=cfg["run"]["skin_factor"] * r_min,
+                density=m["density"], youngs_modulus=m["youngs_modulus"],
+                poisson_ratio=m["poisson_ratio"], cohesion=m["cohesion"],
+                tan_angle=m["tan_angle"], friction=m["friction"], gravity=cfg["gravity"],
+                rod_k_factor=cfg["rod"]["stiffness_factor"] * m["youngs_modulus"],
+                ball_k_factor=b["stiffness_factor"] * m["youngs_modulus"],
+                ball_radius=b["radius"], ball_y0=float(row["ball_start_y_mm"]),
+                speed=float(row["impact_speed_mm_per_ms"]), ramp_steps=b["ramp_steps"],
+                record_every=10)
+    cf = folder / "case.json"
+    cf.write_text(json.dumps(case, indent=1))
+    env = dict(os.environ, OMPI_MCA_mpi_yield_when_idle="1", OMPI_ALLOW_RUN_AS_ROOT="1",
+               OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    cmd = [MPIRUN, "--allow-run-as-root", "--oversubscribe", "-np", "2", "esysparticle",
+           str(ESYS_SCRIPT), str(cf)]
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, cwd=folder, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0 or not (folder / "run.json").exists():
+        sys.exit(f"error: ESyS-Particle failed (exit {p.returncode}): {p.stderr[-2000:]}")
+    inner = json.loads((folder / "run.json").read_text())["wall_time_s"]
+    peak = None
+    f = folder / "rod_force.dat"
+    if f.exists():
+        ys = [float(line.split()[1]) for line in f.read_text().split("\n") if line.strip()]
+        peak = max(ys) if ys else None
+    return wall, inner, peak
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--esys", action="store_true", help="also run ESyS-Particle (side by side)")
+    ap.add_argument("--resolution", type=float, default=None,
+                    help="pack a silcsim cylinder at this Rmax/L instead of the shared one")
+    ap.add_argument("--stop", choices=("fixed", "adaptive"), default="fixed",
+                    help="fixed: 0.35 ms after contact, as ESyS ran; adaptive: silcsim's "
+                         "default stop rule")
+    ap.add_argument("--threads", type=int, default=0, help="silcsim threads (0: all cores)")
+    ap.add_argument("--keep", type=Path, default=None, help="keep the run folders here")
+    ap.add_argument("--json", action="store_true", help="print one JSON object (last line)")
+    a = ap.parse_args(argv)
+    if a.esys and not shutil.which("esysparticle"):
+        sys.exit("error: --esys: esysparticle is not installed (apt-get install -y "
+                 "esys-particle)")
+    folder = Path(tempfile.mkdtemp(prefix="bench_silc_")) if a.keep is None else a.keep
+    folder.mkdir(parents=True, exist_ok=True)
+    if a.resolution:
+        geo, r_min, r_max = pack_geo(a.resolution, folder)
+    else:
+        geo, r_min, r_max = GEO, 0.16, 0.64
+    cfg = silcsim_config(geo, r_min, r_max, a.stop, a.threads)
+    row, wall = run_silcsim(cfg, folder / "silcsim")
+    import numba
+    n = int(row["n_particles"])
+    steps = int(row["steps"])
+    integrated = steps - int(row["first_step"])
+    out = dict(particles=n, bonds=int(row["n_bonds"]), stop=a.stop, steps=steps,
+               steps_integrated=integrated, threads=a.threads or numba.config.NUMBA_NUM_THREADS,
+               silcsim_wall_s=wall, silcsim_run_wall_s=float(row["wall_time_s"]),
+               silcsim_particle_steps_per_s=n * integrated / float(row["wall_time_s"]),
+               silcsim_peak_rod_force_N=float(row["raw_peak_force_N"]),
+               broken_bonds_end_pct=float(row["broken_bonds_end_pct"]),
+               free_flight_share=1.0 - integrated / steps)
+    if a.esys:
+        ewall, einner, epeak = run_esys(cfg, row, geo, r_min, r_max, folder / "esys")
+        out.update(esys_wall_s=ewall, esys_run_wall_s=einner,
+                   esys_particle_steps_per_s=n * steps / einner, esys_peak_rod_force_N=epeak,
+                   ratio=ewall / wall, ratio_per_step=(n * integrated / float(
+                       row["wall_time_s"])) / (n * steps / einner))
+    if a.keep is None:
+        shutil.rmtree(folder, ignore_errors=True)
+    if a.json:
+        print(json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                          for k, v in out.items()}))
+    else:
+        for k, v in out.items():
+            print(f"{k:32s} {v}")
+
+
+if __name__ == "__main__":
+    main()
