@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-DEFAULT_GEO = HERE.parent.parent / "shared" / "reference" / "esys" / "silc_r064.geo"
+DEFAULT_GEO = HERE.parent / "tests" / "data" / "esys" / "silc_r064.geo"
 
 
 def tiled_specimen(geo: Path, n_target: int):
@@ -72,9 +72,12 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if not a.geo.exists():
         sys.exit(f"error: --geo {a.geo} not found (the shared ESyS specimen)")
+    import resource
+
     import numba
 
     threads = a.threads or numba.config.NUMBA_NUM_THREADS
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     sim = build(a.particles, a.geo, threads)
     sim.run(a.warmup)
     t0 = time.perf_counter()
@@ -85,7 +88,10 @@ def main(argv=None):
                candidate_pairs=int(len(sim.contacts.i)), steps=a.steps, threads=threads,
                wall_s=wall, particle_steps_per_s=n * a.steps / wall,
                bond_steps_per_s=sim.n_bonds * a.steps / wall, dt_ms=sim.dt,
-               broken_bonds=sim.n_broken, numba=numba.__version__, cpu_count=os.cpu_count())
+               broken_bonds=sim.n_broken, numba=numba.__version__, cpu_count=os.cpu_count(),
+               # peak resident memory added by the simulation (and its build), per particle
+               bytes_per_particle=(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+                                   - rss0) / n)
     if a.json:
         print(json.dumps(out))
     else:

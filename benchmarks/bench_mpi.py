@@ -158,11 +158,12 @@ def model(a) -> dict:
 
     sys.path.insert(0, str(HERE))
     from silcsim.engine import Ball, Material, Rod, Simulation
-    from silcsim.engine.bonds import bond_forces
-    from silcsim.engine.contacts import contact_forces
+    from silcsim.engine.bonds import BOND_LANES, bond_forces
+    from silcsim.engine.contacts import PAIR_CHUNK, contact_forces
     from silcsim.engine.mpi import GHOST_W, RED_W, _box_of, _halo_targets, grid_counts
     from silcsim.engine.neighbours import build_pairs
-    from silcsim.engine.stepper import update_particles
+    from silcsim.engine.state import PARTICLE_CHUNK
+    from silcsim.engine.stepper import integrate_particles
     from silcsim.specimen import load_specimen
 
     numba.set_num_threads(1)
@@ -180,14 +181,19 @@ def model(a) -> dict:
     sim.run(3)
     P, B, C, W = sim.particles, sim.bonds, sim.contacts, sim.walls
     skin = sim.skin
-    t_b = _timed(bond_forces, P.x, P.q, B.i, B.j, B.D, B.const, B.alive, B.F, B.M, B.crit,
-                 B.energy, B.bend)
+    own = sim._owner
+    ep = np.zeros((len(B.i) // BOND_LANES + 1, 2))
+    t_b = _timed(bond_forces, sim._bond_ids, P.x, P.q, B.i, B.j, B.D, B.const, B.alive,
+                 B.slot, B.load, B.crit, B.energy, B.bend, True, own, 0, ep)
     T = C.T.copy()
+    cp = np.zeros((len(C.i) // PAIR_CHUNK + 1, 2))
     t_c = _timed(contact_forces, P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive, False, T, Y,
-                 0.25, 0.6, 0.6, sim.dt, C.F, C.M, C.energy)
+                 0.25, 0.6, 0.6, sim.dt, C.slot, C.load, C.live.copy(), C.energy, own, 0, cp)
     saved = [arr.copy() for arr in (P.x, P.v, P.q, P.w)]
-    t_p = _timed(update_particles, P, B, C, W, sim.ball_state.copy(), sim.prm, sim.iprm,
-                 sim._scratch)
+    nch = n // PARTICLE_CHUNK + 1
+    t_p = _timed(integrate_particles, sim._part_ids, P, B, C, W, sim.ball_state.copy(),
+                 sim.prm, sim.iprm, np.zeros((nch, 4)), np.zeros(nch, dtype=np.int64),
+                 sim._red[0, 1:])
     for arr, keep in zip((P.x, P.v, P.q, P.w), saved):
         arr[:] = keep
     t_rb = _timed(build_pairs, P.x, P.r, skin, rmax, reps=2)

@@ -49,57 +49,106 @@ def _cell_grid(x, cell):
     return cid, start, order, nx, ny, nz
 
 
-@njit(cache=True)
-def _scan(i, x, r, skin, cid, start, order, nx, ny, nz, out, base):
-    """Neighbours j > i of particle i within r_i + r_j + skin; writes from out[base] if
-    base >= 0 (sorted by j), else only counts."""
-    c = cid[i]
+# the half-shell stencil: the cell itself (later positions only) and the 13 neighbour
+# cells that come after it, so that every pair of cells is visited once
+_HALF_SHELL = np.array([(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1)
+                        for dz in (-1, 0, 1) if (dx, dy, dz) > (0, 0, 0)], dtype=np.int64)
+
+
+@njit(cache=True, inline="always")
+def _cell_pairs(c, xs, rs, ids, skin, start, nx, ny, nz, shell, ci, cj, base):
+    """Candidate pairs with a particle in cell c and the other in c (later position) or in
+    a half-shell neighbour of c, over the cell-sorted copies xs, rs; written from ci/cj[base]
+    as (lower id, higher id) if base >= 0, else only counted."""
     cz = c % nz
     cy = (c // nz) % ny
     cx = c // (ny * nz)
     cnt = 0
-    for ax in range(max(cx - 1, 0), min(cx + 2, nx)):
-        for ay in range(max(cy - 1, 0), min(cy + 2, ny)):
-            for az in range(max(cz - 1, 0), min(cz + 2, nz)):
+    for p in range(start[c], start[c + 1]):
+        x0 = xs[p, 0]
+        x1 = xs[p, 1]
+        x2 = xs[p, 2]
+        rp = rs[p]
+        for k in range(-1, len(shell)):
+            if k < 0:
+                lo = p + 1
+                hi = start[c + 1]
+            else:
+                ax = cx + shell[k, 0]
+                ay = cy + shell[k, 1]
+                az = cz + shell[k, 2]
+                if ax < 0 or ax >= nx or ay < 0 or ay >= ny or az < 0 or az >= nz:
+                    continue
                 cc = (ax * ny + ay) * nz + az
-                for s in range(start[cc], start[cc + 1]):
-                    j = order[s]
-                    if j <= i:
-                        continue
-                    d0 = x[i, 0] - x[j, 0]
-                    d1 = x[i, 1] - x[j, 1]
-                    d2 = x[i, 2] - x[j, 2]
-                    cut = r[i] + r[j] + skin
-                    if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
-                        if base >= 0:
-                            # insertion keeps the segment sorted by j
-                            p = base + cnt
-                            while p > base and out[p - 1] > j:
-                                out[p] = out[p - 1]
-                                p -= 1
-                            out[p] = j
-                        cnt += 1
+                lo = start[cc]
+                hi = start[cc + 1]
+            for q in range(lo, hi):
+                d0 = x0 - xs[q, 0]
+                d1 = x1 - xs[q, 1]
+                d2 = x2 - xs[q, 2]
+                cut = rp + rs[q] + skin       # = r_i + r_j + skin exactly
+                if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
+                    if base >= 0:
+                        a = ids[p]
+                        b = ids[q]
+                        ci[base + cnt] = min(a, b)
+                        cj[base + cnt] = max(a, b)
+                    cnt += 1
     return cnt
 
 
 @njit(cache=True, parallel=True)
 def build_pairs(x, r, skin, rmax):
-    """Candidate pairs (ci, cj) sorted by (i, j)."""
+    """Candidate pairs (ci, cj): all pairs with d < r_i + r_j + skin, i < j, sorted by
+    (i, j). Cells of 2 Rmax + skin, a half-shell stencil over cell-sorted coordinates,
+    then a counting sort by i (and j within each i)."""
     n = x.shape[0]
     cid, start, order, nx, ny, nz = _cell_grid(x, 2.0 * rmax + skin)
-    counts = np.zeros(n, dtype=np.int64)
+    ncell = len(start) - 1
+    xs = np.empty((n, 3))
+    rs = np.empty(n)
+    for p in prange(n):
+        i = order[p]
+        xs[p, 0] = x[i, 0]
+        xs[p, 1] = x[i, 1]
+        xs[p, 2] = x[i, 2]
+        rs[p] = r[i]
+    shell = _HALF_SHELL
     dummy = np.empty(0, dtype=np.int64)
-    for i in prange(n):
-        counts[i] = _scan(i, x, r, skin, cid, start, order, nx, ny, nz, dummy, -1)
-    offs = np.zeros(n + 1, dtype=np.int64)
+    counts = np.zeros(ncell, dtype=np.int64)
+    for c in prange(ncell):
+        counts[c] = _cell_pairs(c, xs, rs, order, skin, start, nx, ny, nz, shell, dummy,
+                                dummy, -1)
+    offs = np.zeros(ncell + 1, dtype=np.int64)
+    for c in range(ncell):
+        offs[c + 1] = offs[c] + counts[c]
+    m = offs[ncell]
+    ti = np.empty(m, dtype=np.int64)
+    tj = np.empty(m, dtype=np.int64)
+    for c in prange(ncell):
+        _cell_pairs(c, xs, rs, order, skin, start, nx, ny, nz, shell, ti, tj, offs[c])
+    # counting sort by i, then insertion sort of the (short) j runs
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    for p in range(m):
+        ptr[ti[p] + 1] += 1
     for i in range(n):
-        offs[i + 1] = offs[i] + counts[i]
-    cj = np.empty(offs[n], dtype=np.int64)
-    ci = np.empty(offs[n], dtype=np.int64)
+        ptr[i + 1] += ptr[i]
+    fill = ptr[:-1].copy()
+    ci = np.empty(m, dtype=np.int64)
+    cj = np.empty(m, dtype=np.int64)
+    for p in range(m):
+        i = ti[p]
+        ci[fill[i]] = i
+        cj[fill[i]] = tj[p]
+        fill[i] += 1
     for i in prange(n):
-        _scan(i, x, r, skin, cid, start, order, nx, ny, nz, cj, offs[i])
-        for p in range(offs[i], offs[i + 1]):
-            ci[p] = i
+        for p in range(ptr[i] + 1, ptr[i + 1]):
+            v = cj[p]
+            q = p
+            while q > ptr[i] and cj[q - 1] > v:
+                cj[q] = cj[q - 1]
+                q -= 1
+            cj[q] = v
     return ci, cj
 
 
