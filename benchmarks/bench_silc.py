@@ -73,7 +73,11 @@ def run_silcsim(cfg, out: Path):
 
 
 def run_esys(cfg, row, geo: Path, r_min: float, r_max: float, folder: Path):
+    from silcsim.specimen.geo import read_geo
     m, b = cfg["material"], cfg["ball"]
+    s = read_geo(geo)
+    # the ball starts `gap` above the highest sphere surface (SPEC 3.5), as in silcsim
+    ball_y0 = float((s.positions[:, 1] + s.radii).max()) + b["radius"] + b["gap"]
     case = dict(geo=str(geo), steps=int(row["steps"]), dt=float(row["dt_ms"]),
                 r_min=r_min, r_max=r_max, skin=cfg["run"]["skin_factor"] * r_min,
                 density=m["density"], youngs_modulus=m["youngs_modulus"],
@@ -81,9 +85,10 @@ def run_esys(cfg, row, geo: Path, r_min: float, r_max: float, folder: Path):
                 tan_angle=m["tan_angle"], friction=m["friction"], gravity=cfg["gravity"],
                 rod_k_factor=cfg["rod"]["stiffness_factor"] * m["youngs_modulus"],
                 ball_k_factor=b["stiffness_factor"] * m["youngs_modulus"],
-                ball_radius=b["radius"], ball_y0=float(row["ball_start_y_mm"]),
-                speed=float(row["impact_speed_mm_per_ms"]), ramp_steps=b["ramp_steps"],
+                ball_radius=b["radius"], ball_y0=ball_y0,
+                speed=float(row["impact_speed_m_per_s"]), ramp_steps=b["ramp_steps"],
                 record_every=10)
+    folder.mkdir(parents=True, exist_ok=True)
     cf = folder / "case.json"
     cf.write_text(json.dumps(case, indent=1))
     env = dict(os.environ, OMPI_MCA_mpi_yield_when_idle="1", OMPI_ALLOW_RUN_AS_ROOT="1",

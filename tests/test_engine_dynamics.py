@@ -326,7 +326,9 @@ def test_bond_breaks_in_pure_shear_at_A_times_cohesion_then_only_contact():
     assert c[FS_MAX] == pytest.approx(fs_max)
     L = 2 * R
     ks = c[KS]
-    dphi = fs_max / (ks * L) / 300      # particle 2 moved around particle 1 at |d| = L0
+    # particle 2 moved around particle 1 at |d| = L0; the strength is reached mid-step
+    # (at exactly step 300 the outcome would be a coin flip of round-off)
+    dphi = fs_max / (ks * L) / 300.5
 
     def path(k):
         return x1 + L * (math.cos(k * dphi) * u + math.sin(k * dphi) * e)

@@ -50,18 +50,27 @@ def bond_constants(D, r1, r2, youngs, poisson, cohesion, tan_angle):
     return c
 
 
-@njit(cache=True)
+# Below SERIES_MAX the angles are evaluated by their series (exact to round-off there:
+# the first omitted term is < 1e-19 relative), which also removes acos's ~1.5e-8 rad
+# round-off floor near straight bonds; intact bonds stay below it (their failure strain
+# is ~C/Y ~ 1e-2), so the vectorised lanes rarely need the scalar fallback.
+SERIES_MAX = 0.03
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _atan_small(t):
-    """atan(t) for |t| <= 1e-3 by its series (error < 1e-27 t)."""
+    """atan(t) for |t| <= SERIES_MAX by its series."""
     t2 = t * t
-    return t * (1.0 - t2 * (1.0 / 3.0 - t2 * (0.2 - t2 / 7.0)))
+    return t * (1.0 - t2 * (1.0 / 3.0 - t2 * (0.2 - t2 * (1.0 / 7.0 - t2 * (
+        1.0 / 9.0 - t2 / 11.0)))))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def _asin_small(u):
-    """asin(u) for 0 <= u <= 1e-3 by its series."""
+    """asin(u) for 0 <= u <= SERIES_MAX by its series."""
     u2 = u * u
-    return u * (1.0 + u2 * (1.0 / 6.0 + u2 * (3.0 / 40.0 + u2 * 5.0 / 112.0)))
+    return u * (1.0 + u2 * (1.0 / 6.0 + u2 * (3.0 / 40.0 + u2 * (5.0 / 112.0 + u2 * (
+        35.0 / 1152.0 + u2 * 63.0 / 2816.0)))))
 
 
 @njit(cache=True)
@@ -105,7 +114,7 @@ def brittle_beam_bond(x1, x2, q1, q2, D, kr, ks, kb, kt, l0, lever1, lever2):
     Fst = (0.0, 0.0, 0.0)
     Mst = (0.0, 0.0, 0.0)
     if n_rxD > 0.0:
-        if rD > 0.0 and n_rxD < 1e-3 * rD:
+        if rD > 0.0 and n_rxD < SERIES_MAX * rD:
             gamma = _atan_small(n_rxD / rD)
         else:
             c = min(1.0, max(-1.0, rD * inv_rho / norm(D)))
@@ -126,7 +135,7 @@ def brittle_beam_bond(x1, x2, q1, q2, D, kr, ks, kb, kt, l0, lever1, lever2):
     qloc = qmul(qmul(qconj(qm), qmul(qconj(q1), q2)), qm)
     w, x, y, z = qloc
     # twist psi = 2 atan2(z, w)
-    if w > 0.0 and abs(z) < 1e-3 * w:
+    if w > 0.0 and abs(z) < SERIES_MAX * w:
         psi = 2.0 * _atan_small(z / w)
     else:
         psi = 2.0 * math.atan2(z, w)
@@ -138,7 +147,7 @@ def brittle_beam_bond(x1, x2, q1, q2, D, kr, ks, kb, kt, l0, lever1, lever2):
     sphi = 0.0
     if xy2 > 0.0:
         sxy = math.sqrt(xy2)
-        if xy2 < 1e-6:
+        if xy2 < SERIES_MAX * SERIES_MAX:
             theta = 2.0 * _asin_small(sxy)  # |q_loc| = 1 to round-off
         else:
             ct = wz2 - xy2
@@ -234,18 +243,6 @@ def bond_step(b, x, q, bi, bj, bD, bconst, alive, slot, load, crit, benergy, bbe
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _atan_lane(t):
-    t2 = t * t
-    return t * (1.0 - t2 * (1.0 / 3.0 - t2 * (0.2 - t2 / 7.0)))
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _asin_lane(u):
-    u2 = u * u
-    return u * (1.0 + u2 * (1.0 / 6.0 + u2 * (3.0 / 40.0 + u2 * 5.0 / 112.0)))
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def _beam_lane(a, t):
     """brittle_beam_bond for lane t of the staged inputs a[:, t], branch-free so that
     the lane loop vectorises: the same operations in the same order as the scalar
@@ -287,8 +284,8 @@ def _beam_lane(a, t):
     n_rxD = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
     rD = r0 * D0 + r1 * D1 + r2 * D2
     has = n_rxD > 0.0
-    small = rD > 0.0 and n_rxD < 1e-3 * rD
-    fst = ks * l0 * _atan_lane(n_rxD / rD)
+    small = rD > 0.0 and n_rxD < SERIES_MAX * rD
+    fst = ks * l0 * _atan_small(n_rxD / rD)
     inv_n = 1.0 / n_rxD
     n0 = c0 * inv_n
     n1 = c1 * inv_n
@@ -329,14 +326,15 @@ def _beam_lane(a, t):
     y = f0 * my - f1 * mz + f2 * mw + f3 * mx
     z = f0 * mz + f1 * my - f2 * mx + f3 * mw
     small = small or not has
-    small = small and w > 0.0 and abs(z) < 1e-3 * w
-    psi = 2.0 * _atan_lane(z / w)
+    small = small and w > 0.0 and abs(z) < SERIES_MAX * w
+    psi = 2.0 * _atan_small(z / w)
     wz2 = w * w + z * z
     xy2 = x * x + y * y
     hxy = xy2 > 0.0
     sxy = math.sqrt(xy2)
-    small = small and (not hxy or (xy2 < 1e-6 and wz2 > 0.0)) and w1 != 0.0
-    theta = 2.0 * _asin_lane(sxy) if hxy else 0.0
+    small = small and (not hxy or (xy2 < SERIES_MAX * SERIES_MAX and wz2 > 0.0)) \
+        and w1 != 0.0
+    theta = 2.0 * _asin_small(sxy) if hxy else 0.0
     s = 1.0 / (sxy * math.sqrt(wz2))
     cphi = (x * z + w * y) * s if hxy else 0.0
     sphi = (y * z - w * x) * s if hxy else 0.0
