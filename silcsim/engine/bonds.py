@@ -9,7 +9,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .vec import cross, dot, norm, qconj, qmul, scale, shortest_arc_from_z
+from .vec import cross, dot, norm, qconj, qmul, rotation_matrix, scale, shortest_arc_from_z
 
 # columns of the per-bond constant table
 KR, KS, KB, KT, FN_MAX, FS_MAX, MB_MAX, MT_MAX, L0, LEVER1, LEVER2 = range(11)
@@ -87,15 +87,7 @@ def brittle_beam_bond(x1, x2, q1, q2, D, kr, ks, kb, kt, l0, lever1, lever2):
     """
     # R1 = R(q1) (body 1 -> world), written out once
     qw, qx, qy, qz = q1
-    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-    r01 = 2.0 * (qx * qy - qw * qz)
-    r02 = 2.0 * (qx * qz + qw * qy)
-    r10 = 2.0 * (qx * qy + qw * qz)
-    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-    r12 = 2.0 * (qy * qz - qw * qx)
-    r20 = 2.0 * (qx * qz - qw * qy)
-    r21 = 2.0 * (qy * qz + qw * qx)
-    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_matrix(qw, qx, qy, qz)
     dx0 = x2[0] - x1[0]
     dx1 = x2[1] - x1[1]
     dx2 = x2[2] - x1[2]
@@ -128,9 +120,10 @@ def brittle_beam_bond(x1, x2, q1, q2, D, kr, ks, kb, kt, l0, lever1, lever2):
     # qm: shortest arc taking z onto u; its columns are the bond-local axes in body 1
     qm = shortest_arc_from_z(u)
     mw, mx, my, mz = qm
-    col0 = (1.0 - 2.0 * (my * my + mz * mz), 2.0 * (mx * my + mw * mz), 2.0 * (mx * mz - mw * my))
-    col1 = (2.0 * (mx * my - mw * mz), 1.0 - 2.0 * (mx * mx + mz * mz), 2.0 * (my * mz + mw * mx))
-    col2 = (2.0 * (mx * mz + mw * my), 2.0 * (my * mz - mw * mx), 1.0 - 2.0 * (mx * mx + my * my))
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = rotation_matrix(mw, mx, my, mz)
+    col0 = (m00, m10, m20)
+    col1 = (m01, m11, m21)
+    col2 = (m02, m12, m22)
     # relative rotation in the bond-local frame: q_loc = qm^-1 (q1^-1 q2) qm
     qloc = qmul(qmul(qconj(qm), qmul(qconj(q1), q2)), qm)
     w, x, y, z = qloc
@@ -256,15 +249,7 @@ def _beam_lane(a, t):
     D0 = a[14, t]; D1 = a[15, t]; D2 = a[16, t]
     kr = a[17, t]; ks = a[18, t]; kb = a[19, t]; kt = a[20, t]
     l0 = a[21, t]; lever1 = a[22, t]; lever2 = a[23, t]
-    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-    r01 = 2.0 * (qx * qy - qw * qz)
-    r02 = 2.0 * (qx * qz + qw * qy)
-    r10 = 2.0 * (qx * qy + qw * qz)
-    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-    r12 = 2.0 * (qy * qz - qw * qx)
-    r20 = 2.0 * (qx * qz - qw * qy)
-    r21 = 2.0 * (qy * qz + qw * qx)
-    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_matrix(qw, qx, qy, qz)
     dx0 = x20 - x10
     dx1 = x21 - x11
     dx2 = x22 - x12
@@ -303,15 +288,9 @@ def _beam_lane(a, t):
     mx = -u1 * inv
     my = u0 * inv
     mz = 0.0 * inv
-    col00 = 1.0 - 2.0 * (my * my + mz * mz)
-    col01 = 2.0 * (mx * my + mw * mz)
-    col02 = 2.0 * (mx * mz - mw * my)
-    col10 = 2.0 * (mx * my - mw * mz)
-    col11 = 1.0 - 2.0 * (mx * mx + mz * mz)
-    col12 = 2.0 * (my * mz + mw * mx)
-    col20 = 2.0 * (mx * mz + mw * my)
-    col21 = 2.0 * (my * mz - mw * mx)
-    col22 = 1.0 - 2.0 * (mx * mx + my * my)
+    # colK: the bond-local axis K in body frame 1 (column K of R(qm))
+    col00, col10, col20, col01, col11, col21, col02, col12, col22 = \
+        rotation_matrix(mw, mx, my, mz)
     # q_loc = qm^-1 (q1^-1 q2) qm, Hamilton products written out as vec.qmul
     e0 = qw * pw - (-qx) * px - (-qy) * py - (-qz) * pz
     e1 = qw * px + (-qx) * pw + (-qy) * pz - (-qz) * py

@@ -233,23 +233,11 @@ def pick_rod_bonded(x, ids, tagged, band, bonded):
 
 # --- stage 2 -----------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def gather_slots(lo, hi, load, fx, fy, fz, mx, my, mz):
-    """Add the loads of CSR slots lo..hi-1 to the running sums, in slot order."""
+def gather_slots(lo, hi, load, live, fx, fy, fz, mx, my, mz):
+    """Add the loads of CSR slots lo..hi-1 (only the live ones, unless live is None) to the
+    running sums, in slot order."""
     for s in range(lo, hi):
-        fx += load[s, 0]
-        fy += load[s, 1]
-        fz += load[s, 2]
-        mx += load[s, 3]
-        my += load[s, 4]
-        mz += load[s, 5]
-    return fx, fy, fz, mx, my, mz
-
-
-@njit(cache=True, inline="always")
-def gather_live_slots(lo, hi, load, live, fx, fy, fz, mx, my, mz):
-    """gather_slots over the live (touching) slots only."""
-    for s in range(lo, hi):
-        if live[s]:
+        if live is None or live[s]:
             fx += load[s, 0]
             fy += load[s, 1]
             fz += load[s, 2]
@@ -266,11 +254,11 @@ def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, 
     rod, ball and gravity, integrate (SPEC 3.1). Returns its wall and ball terms (rod
     force and energy, ball force and energy, top platen force) and its kinetic,
     rotational and gravity energies and squared displacement since the last build."""
-    fx, fy, fz, mx, my, mz = gather_slots(B.ptr[i], B.ptr[i + 1], B.load,
+    fx, fy, fz, mx, my, mz = gather_slots(B.ptr[i], B.ptr[i + 1], B.load, None,
                                           0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if use_contacts:
-        fx, fy, fz, mx, my, mz = gather_live_slots(C.ptr[i], C.ptr[i + 1], C.load, C.live,
-                                                   fx, fy, fz, mx, my, mz)
+        fx, fy, fz, mx, my, mz = gather_slots(C.ptr[i], C.ptr[i + 1], C.load, C.live,
+                                              fx, fy, fz, mx, my, mz)
     fr, er = rod_force(x[i, 1], P.x0[i, 1], P.r[i], W.rod_k[i], W.rod_bonded[i] != 0,
                        rod_contact, d_bottom)
     fy += fr

@@ -51,6 +51,14 @@ def qconj(a):
     return (a[0], -a[1], -a[2], -a[3])
 
 
+@njit(cache=True, inline="always")
+def rotation_matrix(w, x, y, z):
+    """R(q) of a unit quaternion q = (w, x, y, z) (body -> world), row by row (SPEC 3.2)."""
+    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+            2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x),
+            2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
+
+
 @njit(cache=True)
 def qrotate(q, v):
     """R(q) v for a unit quaternion (body -> world)."""
