@@ -6,17 +6,16 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
 import yaml
-from click.testing import CliRunner
+from helpers import cli
+from helpers import silcsim_cmd as _cmd
 
 from silcsim.campaign import expand, load_campaign, manifest_frame, read_summaries
-from silcsim.cli import main
 from silcsim.config import config_hash, load_config
 from silcsim.errors import ConfigError
 
@@ -32,14 +31,6 @@ def write_campaign(folder: Path, name: str = "camp", **body) -> Path:
     p = folder / f"{name}.yaml"
     p.write_text(yaml.safe_dump(data, sort_keys=False))
     return p
-
-
-def cli(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def _cmd(*args):
-    return [sys.executable, "-m", "silcsim.cli", *map(str, args)]
 
 
 @pytest.fixture(scope="module")

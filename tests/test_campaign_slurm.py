@@ -11,13 +11,13 @@ import re
 import shutil
 import socket
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
 import yaml
+from helpers import silcsim_cmd as _cmd
 
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPTS = ROOT / "slurm" / "scripts"
@@ -28,10 +28,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def _cmd(*args):
-    return [sys.executable, "-m", "silcsim.cli", *map(str, args)]
 
 
 @pytest.fixture

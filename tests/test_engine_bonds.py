@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import bond_kernel as kernel
+from helpers import fcc_cluster, perp_unit, qaxis, random_unit
 
 from silcsim.engine import (
     Material,
@@ -21,7 +23,6 @@ from silcsim.engine import (
     bond_constants,
     bond_failure_criterion,
     bond_strain_energy,
-    brittle_beam_bond,
 )
 
 # the ESyS-computed golden vectors, carried by the repository (tests/data/esys/README.md)
@@ -41,12 +42,6 @@ def qmul(a, b):
                      a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0])
 
 
-def qaxis(axis, angle):
-    axis = np.asarray(axis, float)
-    axis = axis / np.linalg.norm(axis)
-    return np.r_[math.cos(angle / 2), math.sin(angle / 2) * axis]
-
-
 def rotmat(q):
     """R(q) exactly as SPEC 3.2 writes it."""
     w, x, y, z = q
@@ -55,28 +50,9 @@ def rotmat(q):
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
-def random_unit(rng):
-    v = rng.normal(size=3)
-    return v / np.linalg.norm(v)
-
-
 def random_quat(rng):
     q = rng.normal(size=4)
     return q / np.linalg.norm(q)
-
-
-def perp_unit(u, rng):
-    v = rng.normal(size=3)
-    v -= v.dot(u) * u
-    return v / np.linalg.norm(v)
-
-
-def kernel(x1, x2, q1, q2, D, c):
-    F, M1, M2, fn, fs, mt, mb = brittle_beam_bond(
-        tuple(map(float, x1)), tuple(map(float, x2)), tuple(map(float, q1)),
-        tuple(map(float, q2)), tuple(map(float, D)), c[KR], c[KS], c[KB], c[KT], c[L0],
-        c[LEVER1], c[LEVER2])
-    return np.array(F), np.array(M1), np.array(M2), fn, fs, mt, mb
 
 
 def spec_constants(Dlen, r1, r2, Y, nu, C, ta):
@@ -434,17 +410,6 @@ def test_bond_at_rest_in_any_orientation_is_unloaded():
 
 
 # --- a rigidly rotated cluster -----------------------------------------------------------
-def fcc_cluster(n_cells=3, radius=0.5):
-    a = 2 * radius * math.sqrt(2)
-    base = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
-    pts = [(np.array([i, j, k]) + b) * a for i in range(n_cells) for j in range(n_cells)
-           for k in range(n_cells) for b in base]
-    x = np.array(pts)
-    d = np.linalg.norm(x[:, None] - x[None], axis=2)
-    i, j = np.nonzero(np.triu(np.abs(d - 2 * radius) < 1e-9, 1))
-    return x, np.full(len(x), radius), np.c_[i, j]
-
-
 @pytest.mark.parametrize("seed", range(3))
 def test_rigidly_rotated_bonded_cluster_has_no_bond_force(seed):
     rng = np.random.default_rng(seed)

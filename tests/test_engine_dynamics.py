@@ -6,6 +6,8 @@ import math
 import numba
 import numpy as np
 import pytest
+from helpers import bond_kernel as kernel
+from helpers import fcc_cluster, perp_unit, qaxis, random_unit
 
 from silcsim.engine import (
     Ball,
@@ -14,47 +16,11 @@ from silcsim.engine import (
     Simulation,
     bond_constants,
     bond_strain_energy,
-    brittle_beam_bond,
     time_step,
 )
 from silcsim.engine.state import CHANNELS
 
 KR, KS, KB, KT, FN_MAX, FS_MAX, MB_MAX, MT_MAX, L0, LEVER1, LEVER2 = range(11)
-
-
-def qaxis(axis, angle):
-    axis = np.asarray(axis, float)
-    axis = axis / np.linalg.norm(axis)
-    return np.r_[math.cos(angle / 2), math.sin(angle / 2) * axis]
-
-
-def random_unit(rng):
-    v = rng.normal(size=3)
-    return v / np.linalg.norm(v)
-
-
-def perp_unit(u, rng):
-    v = rng.normal(size=3)
-    v -= v.dot(u) * u
-    return v / np.linalg.norm(v)
-
-
-def fcc_cluster(n_cells=3, radius=0.5):
-    a = 2 * radius * math.sqrt(2)
-    base = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
-    x = np.array([(np.array([i, j, k]) + b) * a for i in range(n_cells)
-                  for j in range(n_cells) for k in range(n_cells) for b in base])
-    d = np.linalg.norm(x[:, None] - x[None], axis=2)
-    i, j = np.nonzero(np.triu(np.abs(d - 2 * radius) < 1e-9, 1))
-    return x, np.full(len(x), radius), np.c_[i, j]
-
-
-def kernel(x1, x2, q1, q2, D, c):
-    F, M1, M2, fn, fs, mt, mb = brittle_beam_bond(
-        tuple(map(float, x1)), tuple(map(float, x2)), tuple(map(float, q1)),
-        tuple(map(float, q2)), tuple(map(float, D)), c[KR], c[KS], c[KB], c[KT], c[L0],
-        c[LEVER1], c[LEVER2])
-    return np.array(F), np.array(M1), np.array(M2), fn, fs, mt, mb
 
 
 def momenta(sim):

@@ -3,16 +3,10 @@ from __future__ import annotations
 
 import pandas as pd
 import pytest
-from click.testing import CliRunner
+from helpers import cli
 from test_report_synth import make_campaign
 
-from silcsim.cli import main
-
 pytest.importorskip("matplotlib")
-
-
-def cli(*args):
-    return CliRunner().invoke(main, [str(a) for a in args])
 
 
 def test_commands_are_registered():

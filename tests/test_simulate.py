@@ -1,7 +1,6 @@
 """`silcsim simulate` end to end: outputs, bad configs as one-line errors, kill + resume."""
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -9,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from click.testing import CliRunner
+from helpers import silcsim_cmd as _cmd
 
 from silcsim.cli import main
 
@@ -69,10 +69,6 @@ def test_missing_config_file(tmp_path):
     res = CliRunner().invoke(main, ["simulate", str(tmp_path / "nope.yaml"), "--out",
                                     str(tmp_path)])
     assert res.exit_code == 3 and "not found" in res.output
-
-
-def _cmd(*args):
-    return [sys.executable, "-m", "silcsim.cli", *args]
 
 
 def test_sigusr1_checkpoints_exits_75_and_resumes_bit_identical(tmp_path):

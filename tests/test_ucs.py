@@ -159,3 +159,35 @@ def test_ucs_checkpoints_and_resumes_like_silc(quick_ucs, tmp_path):
     pd.testing.assert_frame_equal(ss, ss0, check_exact=True)
     assert row["ucs_MPa"] == row0["ucs_MPa"] and row["steps"] == row0["steps"]
     assert not (tmp_path / "checkpoint.npz").exists()
+
+
+def test_ucs_resumes_from_a_checkpoint_between_two_gauge_samples(quick_ucs, tmp_path):
+    """A checkpoint at a step that is not a sampling step (2060: samples are every 50)
+    carries the gauge reading that still waits for its record: the resumed series is the
+    uninterrupted one."""
+    import json
+
+    import silcsim.experiments.common as common
+    from silcsim.errors import RunInterrupted
+    from silcsim.layout import CHECKPOINT_META
+
+    row0, ss0 = quick_ucs
+    cfg = quick_config("ucs", {"duration": "0.3 ms", "checkpoint_every": 1030})
+    orig = common.Checkpointer.after_chunk
+
+    def after_chunk(self, sim, end):           # the job is killed just after step 2060
+        out = orig(self, sim, end)
+        if sim.step == 2060:
+            raise RunInterrupted("killed")
+        return out
+    common.Checkpointer.after_chunk = after_chunk
+    try:
+        with pytest.raises(RunInterrupted):
+            run_job(cfg, tmp_path)
+    finally:
+        common.Checkpointer.after_chunk = orig
+    assert json.loads((tmp_path / CHECKPOINT_META).read_text())["step"] == 2060
+    row = run_job(cfg, tmp_path, resume=True)
+    ss = pd.read_parquet(tmp_path / "stress_strain.parquet")
+    pd.testing.assert_frame_equal(ss, ss0, check_exact=True)
+    assert row["ucs_MPa"] == row0["ucs_MPa"]

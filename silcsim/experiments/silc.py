@@ -35,6 +35,7 @@ from .common import (
     write_json,
     write_parquet,
 )
+from .driver import CheckpointOp, Operation, ProgressOp, StopRule, Trigger, drive
 
 FLIGHT_MARGIN_STEPS = 20   # the run starts this many steps of ball travel before contact
 CHECK_EVERY = 200          # steps between stop checks (aligned to the global step index)
@@ -222,17 +223,19 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
         for t in cfg["output"].get(key) or []:
             st = info["contact_step"] + int(round(t / sim.dt))
             snap_steps[st] = snap_steps.get(st, False) or vtk
-    stop_reason = "time_cap" if adaptive else "duration"
     ckpt = Checkpointer(sim, out, chash, every, cfg["run"]["checkpoint_minutes"])
-    try:
-        _advance(sim, spec, cfg, info, out, end, every, snap_steps, adaptive, bar, ckpt)
-    finally:
-        ckpt.close()
-    stop_reason = info.pop("stop_reason", stop_reason)
+    ops = [ProgressOp(bar)]
+    if snap_steps:
+        ops.append(SnapshotOp(spec, out, info, snap_steps))
+    ops.append(CheckpointOp(ckpt, end))
+    if adaptive:
+        stop_at = Trigger(period=CHECK_EVERY, after=info["contact_step"])
+        ops += [StopRule(lambda s: fracture_over(s, cfg, info), "fracture_over", stop_at),
+                StopRule(lambda s: ball_rebounded(s, cfg, info), "ball_rebounded", stop_at)]
+    stop_reason = (drive(sim, end, ops, chunk=CHECK_EVERY)
+                   or ("time_cap" if adaptive else "duration"))
     info["checkpoints_written"] = ckpt.saved
     info["checkpoint_seconds"] = ckpt.seconds
-    bar.update(sim, sim.n_broken, force=True)
-    bar.close()
     wall = time.perf_counter() - t_wall0
     sim.gather()
     if not sim.is_root:   # MPI: rank 0 writes the results
@@ -244,30 +247,17 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
     return summary
 
 
-def _advance(sim, spec, cfg, info, out, end, every, snap_steps, adaptive, bar, ckpt):
-    """The test's step loop in chunks aligned to the global step index (so a resumed run
-    takes the same chunks): snapshots, checkpoints, the adaptive stop."""
-    while sim.step < end:
-        nxt = min(end, (sim.step // CHECK_EVERY + 1) * CHECK_EVERY)
-        if every:
-            nxt = min(nxt, (sim.step // every + 1) * every)
-        for vs in snap_steps:
-            if sim.step < vs < nxt:
-                nxt = vs
-        sim.run(nxt - sim.step)
-        bar.update(sim, sim.n_broken)
-        if sim.step in snap_steps:
-            sim.gather()
-            if sim.is_root:
-                _write_snapshot(sim, spec, out, info, vtk=snap_steps[sim.step])
-        ckpt.after_chunk(sim, end)       # may checkpoint; on a signal, stops here
-        if adaptive and sim.step % CHECK_EVERY == 0 and sim.step >= info["contact_step"]:
-            if fracture_over(sim, cfg, info):
-                info["stop_reason"] = "fracture_over"
-                return
-            if ball_rebounded(sim, cfg, info):
-                info["stop_reason"] = "ball_rebounded"
-                return
+class SnapshotOp(Operation):
+    """The 3D-picture snapshots (and VTK files) at output.snapshot_times / vtk_times."""
+
+    def __init__(self, spec, out, info, snap_steps: dict):
+        self.spec, self.out, self.info, self.vtk = spec, out, info, snap_steps
+        self.trigger = Trigger(steps=tuple(sorted(snap_steps)))
+
+    def __call__(self, sim):
+        sim.gather()
+        if sim.is_root:
+            _write_snapshot(sim, self.spec, self.out, self.info, vtk=self.vtk[sim.step])
 
 
 def _write_snapshot(sim, spec, out, info, vtk: bool):

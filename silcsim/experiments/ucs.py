@@ -33,6 +33,7 @@ from .common import (
     write_json,
     write_parquet,
 )
+from .driver import CheckpointOp, Operation, ProgressOp, StopRule, Trigger, drive
 from .silc import nominal_radii
 
 SAMPLE_EVERY = 50          # steps between stress-strain samples
@@ -68,6 +69,62 @@ def measurement_sets(x0: np.ndarray, r: np.ndarray, rmax: float):
     mid = np.abs(y - (lo + 0.5 * h)) < band
     ring = np.flatnonzero(mid & (rho + r > (rho + r)[mid].max() - 2.0 * rmax))
     return l25, l75, ring, h
+
+
+class GaugeSampler(Operation):
+    """The virtual strain gauges and load cells every SAMPLE_EVERY steps. The record of
+    step k holds the forces of the positions after k steps, and it is written during the
+    chunk that starts at k: the gauges read at k wait (`pending`) for that record."""
+
+    COLUMNS = ["step", "time_ms", "axial_strain", "diametral_strain", "stress_MPa",
+               "bottom_force_N", "top_force_N", "broken_bonds", "platen_strain"]
+
+    def __init__(self, l25, l75, ring, gauge0, ring_r0, height, area, sign, dt, end_step):
+        self.trigger = Trigger(period=SAMPLE_EVERY, steps=(end_step,))
+        self.l25, self.l75, self.ring = l25, l75, ring
+        self.gauge0, self.ring_r0, self.height, self.area = gauge0, ring_r0, height, area
+        self.sign, self.dt = sign, dt
+        self.rows, self.pending = [], None
+
+    def _read(self, sim):
+        x = sim.particles.x
+        return (sim.step, x[self.l75, 1].mean() - x[self.l25, 1].mean(),
+                np.hypot(x[self.ring, 0], x[self.ring, 2]).mean())
+
+    def start(self, sim):
+        if self.pending is None and sim.step % SAMPLE_EVERY == 0:
+            self.pending = self._read(sim)
+
+    def __call__(self, sim):
+        if self.pending is not None:
+            k, gauge, ring_r = self.pending
+            rec = sim.records()
+            ch = {name: i for i, name in enumerate(sim.channels)}
+            rec = rec[rec[:, ch["step"]] == k]
+            if len(rec) != 1:
+                raise RuntimeError(f"no record of step {k} for its gauge readings")
+            rec = rec[0]
+            fb, ft = rec[ch["bottom_force_N"]], rec[ch["top_force_N"]]
+            self.rows.append((k, k * self.dt, (gauge - self.gauge0) / self.gauge0,
+                              (ring_r - self.ring_r0) / self.ring_r0,
+                              self.sign * 0.5 * (fb + ft) / self.area, fb, ft,
+                              sim.n_bonds - int(rec[ch["intact_bonds"]]),
+                              (rec[ch["top_disp_mm"]] - rec[ch["bottom_disp_mm"]])
+                              / self.height))
+        self.pending = self._read(sim)
+
+    def stress(self) -> list:
+        return [row[4] for row in self.rows]
+
+    def save(self, path):
+        pend = np.array(self.pending if self.pending is not None else (), float)
+        write_npz(path, rows=np.array(self.rows, float), pending=pend)
+
+    def load(self, path):
+        with np.load(path) as z:
+            self.rows = [(int(r[0]), *r[1:7], int(r[7]), r[8]) for r in z["rows"].tolist()]
+            p = z["pending"].tolist() if "pending" in z.files else []
+            self.pending = (int(p[0]), p[1], p[2]) if p else None
 
 
 def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every=None) -> dict:
@@ -107,50 +164,27 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
     max_steps = run["max_steps"] or int(math.ceil(_time_cap(cfg, height, dt) / dt))
     sign = 1.0 if kind == "ucs" else -1.0
     chash = config_hash(cfg)
-    rows = []
+    gauges = GaugeSampler(l25, l75, ring, gauge0, ring_r0, height, area, sign, dt,
+                          max_steps)
     if resume:       # the engine state, and the gauge readings taken so far
-        start_from_checkpoint(sim, out, chash)
-        with np.load(out / GAUGES) as z:
-            rows = [(int(r[0]), *r[1:7], int(r[7]), r[8]) for r in z["rows"].tolist()]
+        meta = start_from_checkpoint(sim, out, chash)
+        gauges.load(out / GAUGES)
+        if checkpoint_every is None:
+            checkpoint_every = meta.get("checkpoint_every")
     else:
         (out / "config.yaml").write_text(dump_yaml(cfg))
-    every = int(checkpoint_every if checkpoint_every is not None else run["checkpoint_every"])
+    every = int(checkpoint_every if checkpoint_every is not None else
+                run["checkpoint_every"] or 0)
     ckpt = Checkpointer(sim, out, chash, every, run["checkpoint_minutes"],
-                        extra=lambda: write_npz(out / GAUGES, rows=np.array(rows, float)))
-    bar = Progress(max_steps * dt, progress)
-    ch = {name: i for i, name in enumerate(sim.channels)}
-    stop_reason = "duration"
-    try:
-        while sim.step < max_steps:
-            # the record of step k holds the forces of the positions after k steps: read
-            # the gauges now, before the chunk whose first step (k) is recorded
-            k = sim.step
-            x = sim.particles.x
-            gauge = x[l75, 1].mean() - x[l25, 1].mean()
-            ring_r = np.hypot(x[ring, 0], x[ring, 2]).mean()
-            sim.run(min(SAMPLE_EVERY, max_steps - k))
-            rec = sim.records()[-1]
-            if int(rec[ch["step"]]) != k:
-                raise RuntimeError(f"record of step {int(rec[ch['step']])} paired with "
-                                   f"gauges of step {k}")
-            fb, ft = rec[ch["bottom_force_N"]], rec[ch["top_force_N"]]
-            rows.append((k, k * dt, (gauge - gauge0) / gauge0, (ring_r - ring_r0) / ring_r0,
-                         sign * 0.5 * (fb + ft) / area, fb, ft,
-                         sim.n_bonds - int(rec[ch["intact_bonds"]]),
-                         (rec[ch["top_disp_mm"]] - rec[ch["bottom_disp_mm"]]) / height))
-            last = sim.step >= max_steps
-            if (sim.step % CHECK_EVERY == 0 or last) and sim.n_broken > 0 \
-                    and has_failed([row[4] for row in rows], run["stop_force_fraction"]):
-                stop_reason = "failed"
-                break
-            bar.update(sim, sim.n_broken)
-            ckpt.after_chunk(sim, max_steps)
-    finally:
-        ckpt.close()
-        bar.close()
-    ss = pd.DataFrame(rows, columns=["step", "time_ms", "axial_strain", "diametral_strain",
-                                     "stress_MPa", "bottom_force_N", "top_force_N",
-                                     "broken_bonds", "platen_strain"])
+                        extra=lambda: gauges.save(out / GAUGES))
+    failed = StopRule(lambda s: s.n_broken > 0 and has_failed(gauges.stress(),
+                                                              run["stop_force_fraction"]),
+                      "failed", Trigger(period=CHECK_EVERY, steps=(max_steps,)))
+    ops = [gauges, failed, ProgressOp(Progress(max_steps * dt, progress)),
+           CheckpointOp(ckpt, max_steps)]
+    stop_reason = drive(sim, max_steps, ops, chunk=SAMPLE_EVERY) or "duration"
+    rows = gauges.rows
+    ss = pd.DataFrame(rows, columns=GaugeSampler.COLUMNS)
     # compression: report strains and stress as positive numbers in their loading sense
     ea = -sign * ss["axial_strain"].to_numpy()
     ed = -sign * ss["diametral_strain"].to_numpy()
