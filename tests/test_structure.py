@@ -102,3 +102,21 @@ def test_no_import_cycles():
     for n in sorted(g):
         visit(n)
     assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
+
+
+def test_simulation_fields_are_declared():
+    """A decomposed run takes over the serial Simulation through Simulation.FIELDS
+    (engine.mpi.ParallelSimulation): an attribute not listed there would be lost."""
+    import numpy as np
+
+    from silcsim.engine import Ball, Rod, Simulation
+
+    x = np.array([[0.0, 0.5, 0.0], [1.0, 0.5, 0.0]])
+    sim = Simulation(x, np.array([0.5, 0.5]), density=2.7e-3, bonds=np.array([[0, 1]]),
+                     dt=1e-5, rod=Rod(stiffness=1e3, bond_distance=0.1),
+                     ball=Ball(radius=1.0, centre=(0.0, 3.0, 0.0), stiffness=1e3))
+    assert set(vars(sim)) == set(Simulation.FIELDS) | set(Simulation.WORK_ARRAYS)
+    twin = Simulation.__new__(Simulation)
+    twin.adopt(sim)
+    for name in Simulation.FIELDS:
+        assert getattr(twin, name) is getattr(sim, name)

@@ -301,34 +301,35 @@ def _state_sends(P, ids, dest) -> dict:
 class ParallelSimulation(Simulation):
     """A Simulation whose particles are shared out over the ranks of an MPI communicator.
 
-    Build it with `distribute` (or `from_simulation`) from a Simulation constructed
+    Build it with `distribute` (or `ParallelSimulation(sim, comm)`) from a Simulation constructed
     identically on every rank; every method that changes or reads the state (run,
     gather, save_checkpoint, load_checkpoint) is collective. Between runs the arrays are
     only current for a rank's own particles; `gather()` makes them the full serial-layout
     state on every rank (called before writing results)."""
 
-    @classmethod
-    def from_simulation(cls, sim: Simulation, comm, axes: str = "x") -> "ParallelSimulation":
-        obj = cls.__new__(cls)
-        obj.__dict__.update(sim.__dict__)
+    def __init__(self, sim: Simulation, comm, axes: str = "x"):
         axes = (axes or "x").lower()
         if axes not in AXIS_CHOICES:
             raise ValueError(f"decomposition axes must be one of {AXIS_CHOICES}, got {axes!r}")
-        obj.comm = comm
-        obj._MPI = _mpi()
-        obj.rank = comm.Get_rank()
-        obj.nranks = comm.Get_size()
-        obj.axes_str = axes
-        obj.axes = np.array([AXES.index(a) for a in axes], dtype=np.int64)
-        obj._cuts = None
-        obj._distributed = False
-        obj._sync_from = 0
-        obj._red_cap = 64
-        obj._red_send = None
-        obj._red_local = np.empty((0, RED_W))
-        obj.timing = dict(compute=0.0, comm=0.0, rebuild=0.0, steps=0, rebuilds=0,
-                          migrated=0, history_moved=0)
-        return obj
+        self.adopt(sim)
+        self.comm = comm
+        self._MPI = _mpi()
+        self.rank = comm.Get_rank()
+        self.nranks = comm.Get_size()
+        self.axes_str = axes
+        self.axes = np.array([AXES.index(a) for a in axes], dtype=np.int64)
+        self._cuts = None
+        self._distributed = False
+        self._sync_from = 0
+        self._red_cap = 64
+        self._red_send = None
+        self._red_local = np.empty((0, RED_W))
+        self.timing = dict(compute=0.0, comm=0.0, rebuild=0.0, steps=0, rebuilds=0,
+                           migrated=0, history_moved=0)
+
+    @classmethod
+    def from_simulation(cls, sim: Simulation, comm, axes: str = "x") -> "ParallelSimulation":
+        return cls(sim, comm, axes)
 
     @property
     def is_root(self) -> bool:

@@ -124,6 +124,13 @@ class Simulation:
     `contact_material`). gravity is the magnitude acting along -y (mm/ms^2).
     """
 
+    # what a Simulation is made of: its set-up and its evolving state. The work arrays of
+    # `_set_work_arrays` are derived from these; `adopt` copies exactly this list.
+    FIELDS = ("particles", "bonds", "contacts", "walls", "ball_state", "prm", "iprm",
+              "istate", "step", "dt", "density", "skin", "materials", "bond_material", "rod",
+              "ball", "platens", "record_every", "threads", "_rec", "_rec_chunks")
+    WORK_ARRAYS = ("_part_ids", "_bond_ids", "_owner", "_red")
+
     def __init__(self, positions, radii, *, density=None, masses=None, bonds=None,
                  bond_material=None, materials=None, contact_material=None, dt=None,
                  dt_factor=0.2, gravity=9.81e-3, skin=None, rod: Rod | None = None,
@@ -265,6 +272,14 @@ class Simulation:
         self.threads = threads
         if check_dt:
             self.check_time_step()
+
+    def adopt(self, other: "Simulation") -> None:
+        """Take over `other`'s set-up and state (its FIELDS; the arrays are shared, not
+        copied) and derive the work arrays: how a decomposed run (engine.mpi) starts from
+        the serial one built identically on every rank."""
+        for name in self.FIELDS:
+            setattr(self, name, getattr(other, name))
+        self._set_work_arrays()
 
     def _set_work_arrays(self):
         """The serial run's index lists (every particle, every bond, one owner) and its
