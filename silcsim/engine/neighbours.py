@@ -1,4 +1,6 @@
-"""Neighbour search (SPEC 3.6): cell grid + Verlet skin, O(N), deterministic.
+"""Neighbour search (SPEC 3.6): cell grid + Verlet skin, O(N), deterministic. The one
+home of the project's cell grids: the engine's static grid (also used for the packer's
+bonds, `pairs_within_gap`) and the packer's incremental grid (`cell_of`, `linked_insert`).
 
 Candidate pairs (i < j, sorted by (i, j)) are all pairs with d < r_i + r_j + skin.
 The list is rebuilt when a particle has moved more than skin/2 since the last build;
@@ -150,6 +152,47 @@ def build_pairs(x, r, skin, rmax):
                 q -= 1
             cj[q] = v
     return ci, cj
+
+
+def pairs_within_gap(x, r, tol: float) -> np.ndarray:
+    """All pairs (i < j) whose gap |xi - xj| - (ri + rj) is below `tol`, as an (M, 2)
+    array sorted by (i, j): the engine's candidate search (cells, half-shell stencil)
+    with a skin just above tol, then the exact gap test. The packer's bonds and overlap
+    checks use it, so the project has one static cell grid."""
+    x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1, 3)
+    r = np.ascontiguousarray(r, dtype=np.float64).ravel()
+    if len(r) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    rmax = float(r.max())
+    skin = max(float(tol), 0.0) + 1e-9 * (1.0 + rmax)
+    ci, cj = build_pairs(x, r, skin, rmax)
+    d0 = x[ci, 0] - x[cj, 0]
+    d1 = x[ci, 1] - x[cj, 1]
+    d2 = x[ci, 2] - x[cj, 2]
+    keep = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - r[ci] - r[cj] < tol
+    return np.ascontiguousarray(np.c_[ci[keep], cj[keep]], dtype=np.int64)
+
+
+@njit(cache=True, inline="always")
+def cell_of(v, lo, h, n):
+    """The cell (clamped to 0..n-1) of coordinate v on a row of n cells of size h from lo:
+    the incremental (linked-list) grid of the packer, whose cells fill as spheres are
+    inserted."""
+    i = int(np.floor((v - lo) / h))
+    if i < 0:
+        return 0
+    if i >= n:
+        return n - 1
+    return i
+
+
+@njit(cache=True, inline="always")
+def linked_insert(head, nxt, p, x0, x1, x2, lo, h, dims):
+    """Put particle p at (x0, x1, x2) at the head of its cell's list."""
+    c = (cell_of(x0, lo[0], h, dims[0]) + dims[0] *
+         (cell_of(x1, lo[1], h, dims[1]) + dims[1] * cell_of(x2, lo[2], h, dims[2])))
+    nxt[p] = head[c]
+    head[c] = p
 
 
 @njit(cache=True)

@@ -1,4 +1,5 @@
-"""Numba kernels of the specimen builder: insertion packing, pair search, crack cuts.
+"""Numba kernels of the specimen builder: mesh tests, insertion packing, crack cuts (the
+packer's cell grids come from engine.neighbours).
 
 Everything here works on plain numpy arrays (structure of arrays); no Python objects
 inside the loops.  Geometry conventions:
@@ -24,6 +25,9 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from ..engine.neighbours import cell_of as _cell_of
+from ..engine.neighbours import linked_insert
 
 T_PARTICLE = 0
 T_PLANE = 1
@@ -121,16 +125,6 @@ def _grow(a, n):
     b = np.empty(2 * a.shape[0], dtype=a.dtype)
     b[:n] = a[:n]
     return b
-
-
-@njit(cache=True, inline="always")
-def _cell_of(v, lo, h, n):
-    i = int(np.floor((v - lo) / h))
-    if i < 0:
-        return 0
-    if i >= n:
-        return n - 1
-    return i
 
 
 @njit(cache=True)
@@ -742,11 +736,7 @@ def pack_kernel(bnd, is_mesh, tv, tn, td, tg_lo, tg_h, tg_dims, tg_start, tg_ite
                         px = _grow(px, n); py = _grow(py, n); pz = _grow(pz, n)
                         pr = _grow(pr, n); nxt = _grow(nxt, n); cap = px.shape[0]
                     px[n] = x0; py[n] = x1; pz[n] = x2; pr[n] = r
-                    c = (_cell_of(x0, glo[0], gh, gd[0]) + gd[0] *
-                         (_cell_of(x1, glo[1], gh, gd[1])
-                          + gd[1] * _cell_of(x2, glo[2], gh, gd[2])))
-                    nxt[n] = head[c]
-                    head[c] = n
+                    linked_insert(head, nxt, n, x0, x1, x2, glo, gh, gd)
                     n += 1
     nseed = n
 
@@ -754,7 +744,6 @@ def pack_kernel(bnd, is_mesh, tv, tn, td, tg_lo, tg_h, tg_dims, tg_start, tg_ite
     fails = 0
     tries = 0
     nb = bnd.shape[0]
-    nx = gd[0]; ny = gd[1]; nz = gd[2]
     ext0 = hi[0] - lo[0]; ext1 = hi[1] - lo[1]; ext2 = hi[2] - lo[2]
     while fails < max_fails:
         # a random point inside the shape
@@ -819,10 +808,7 @@ def pack_kernel(bnd, is_mesh, tv, tn, td, tg_lo, tg_h, tg_dims, tg_start, tg_ite
                 px = _grow(px, n); py = _grow(py, n); pz = _grow(pz, n)
                 pr = _grow(pr, n); nxt = _grow(nxt, n); cap = px.shape[0]
             px[n] = x0; py[n] = x1; pz[n] = x2; pr[n] = r
-            c = (_cell_of(x0, glo[0], gh, nx) + nx *
-                 (_cell_of(x1, glo[1], gh, ny) + ny * _cell_of(x2, glo[2], gh, nz)))
-            nxt[n] = head[c]
-            head[c] = n
+            linked_insert(head, nxt, n, x0, x1, x2, glo, gh, gd)
             n += 1
             fails = 0
             break
@@ -830,72 +816,6 @@ def pack_kernel(bnd, is_mesh, tv, tn, td, tg_lo, tg_h, tg_dims, tg_start, tg_ite
     for i in range(n):
         pos[i, 0] = px[i]; pos[i, 1] = py[i]; pos[i, 2] = pz[i]
     return pos, pr[:n].copy(), nseed, tries
-
-
-# -------------------------------------------------------------------------------- bonds
-
-@njit(cache=True)
-def pair_search(pos, rad, tol):
-    """All pairs (i < j) with |xi - xj| - (ri + rj) < tol, sorted by (i, j)."""
-    n = rad.shape[0]
-    if n == 0:
-        return np.zeros((0, 2), dtype=np.int64)
-    rmax = rad.max()
-    h = 2.0 * rmax + max(tol, 0.0) + 1e-12
-    lo = np.empty(3)
-    dims = np.empty(3, dtype=np.int64)
-    for k in range(3):
-        lo[k] = pos[:, k].min() - 1e-9
-        dims[k] = int((pos[:, k].max() - lo[k]) / h) + 1
-    nx = dims[0]; ny = dims[1]; nz = dims[2]
-    cell = np.empty(n, dtype=np.int64)
-    count = np.zeros(nx * ny * nz + 1, dtype=np.int64)
-    for i in range(n):
-        c = (_cell_of(pos[i, 0], lo[0], h, nx) + nx * (_cell_of(pos[i, 1], lo[1], h, ny)
-             + ny * _cell_of(pos[i, 2], lo[2], h, nz)))
-        cell[i] = c
-        count[c + 1] += 1
-    for c in range(nx * ny * nz):
-        count[c + 1] += count[c]
-    order = np.empty(n, dtype=np.int64)
-    fill = count[:-1].copy()
-    for i in range(n):
-        order[fill[cell[i]]] = i
-        fill[cell[i]] += 1
-    cap = 8 * n + 16
-    out = np.empty((cap, 2), dtype=np.int64)
-    m = 0
-    for i in range(n):
-        ci = cell[i]
-        ix = ci % nx
-        iy = (ci // nx) % ny
-        iz = ci // (nx * ny)
-        for kz in range(max(iz - 1, 0), min(iz + 2, nz)):
-            for ky in range(max(iy - 1, 0), min(iy + 2, ny)):
-                for kx in range(max(ix - 1, 0), min(ix + 2, nx)):
-                    c = kx + nx * (ky + ny * kz)
-                    for q in range(count[c], count[c + 1]):
-                        j = order[q]
-                        if j <= i:
-                            continue
-                        d0 = pos[i, 0] - pos[j, 0]
-                        d1 = pos[i, 1] - pos[j, 1]
-                        d2 = pos[i, 2] - pos[j, 2]
-                        gap = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - rad[i] - rad[j]
-                        if gap < tol:
-                            if m == cap:
-                                new = np.empty((2 * cap, 2), dtype=np.int64)
-                                new[:m] = out[:m]
-                                out = new
-                                cap = 2 * cap
-                            out[m, 0] = i
-                            out[m, 1] = j
-                            m += 1
-    res = out[:m].copy()
-    # sort by (i, j): i is already non-decreasing; sort j within each i
-    key = res[:, 0] * n + res[:, 1]
-    idx = np.argsort(key)
-    return res[idx].copy()
 
 
 # ------------------------------------------------------------------------------- cracks

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernels as K
+from ..engine.neighbours import pairs_within_gap
 from .model import TAG_ROD, Specimen
 
 #: GenGeo's generateBonds tolerance (mm) used for the ESyS reference specimens
@@ -13,13 +13,13 @@ BOND_TOLERANCE = 1e-5
 def find_bonds(positions, radii, tolerance: float = BOND_TOLERANCE) -> np.ndarray:
     """All pairs (i, j), i < j, whose gap |xi - xj| - (ri + rj) is below `tolerance` (mm).
 
-    Returns an (M, 2) int64 array sorted by (i, j).  Cell-grid search, O(N).
+    Returns an (M, 2) int64 array sorted by (i, j).  The engine's cell-grid search, O(N).
     """
     pos = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3)
     rad = np.ascontiguousarray(radii, dtype=np.float64).ravel()
     if len(rad) != len(pos):
         raise ValueError("positions and radii differ in length")
-    return K.pair_search(pos, rad, float(tolerance))
+    return pairs_within_gap(pos, rad, float(tolerance))
 
 
 def tag_rod_band(spec: Specimen, distance: float) -> Specimen:
@@ -46,7 +46,7 @@ def min_gap(positions, radii) -> float:
     """Smallest gap between any two spheres (negative = overlap); inf if none are near."""
     pos = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3)
     rad = np.ascontiguousarray(radii, dtype=np.float64).ravel()
-    pairs = K.pair_search(pos, rad, 0.1 * float(rad.min()) if len(rad) else 0.0)
+    pairs = pairs_within_gap(pos, rad, 0.1 * float(rad.min()) if len(rad) else 0.0)
     if len(pairs) == 0:
         return float("inf")
     d = np.linalg.norm(pos[pairs[:, 0]] - pos[pairs[:, 1]], axis=1)

@@ -1,0 +1,317 @@
+"""Comminution breakage parameters from virtual impacts (docs/breakage.md).
+
+- the t-family: t_n = % of the mass passing 1/n of the initial size (JK drop-weight test;
+  Narayanan & Whiten 1988), with a flag where the sieve is finer than the spheres;
+- the specific energy in kWh/t;
+- the JK breakage model t10 = A (1 - exp(-b Ecs)) and its fit;
+- Tavares's breakage probability: a log-normal distribution of specific fracture energy
+  (median E50, spread sigma) per size, and E50(d) = Einf (1 + (d0 / d)^phi);
+- Tavares & King's damage accumulation over repeated impacts;
+- liberation: each fragment's weak-phase content and the liberation spectrum.
+
+Units: mm, g, mJ; specific energies in J/kg (= mJ/g) or kWh/t as the names say.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import curve_fit, minimize_scalar
+from scipy.special import erf
+
+__all__ = [
+    "T_FAMILY", "J_PER_KG_PER_KWH_PER_T", "t_values", "t_family", "kwh_per_t",
+    "jk_t10", "fit_jk", "lognormal_fit", "breakage_probability", "e50_size",
+    "fit_e50_size", "tk_damage_increment", "tk_damage_sequence", "fit_tk_gamma",
+    "stiffness_damage", "fragment_phase_content", "liberation_spectrum",
+    "LIBERATION_CLASSES", "impacts_to_break", "energy_for_t10",
+]
+
+#: the t-values reported per run: t2, t4, t10, t25, t50, t75
+T_FAMILY = (2, 4, 10, 25, 50, 75)
+#: 1 kWh/t = 3.6e6 J / 1000 kg
+J_PER_KG_PER_KWH_PER_T = 3600.0
+
+
+def kwh_per_t(energy_mJ, mass_g):
+    """Specific energy in kWh/t of `energy_mJ` given to `mass_g` (mJ/g = J/kg; /3600)."""
+    return np.asarray(energy_mJ, dtype=float) / np.asarray(mass_g, dtype=float) \
+        / J_PER_KG_PER_KWH_PER_T
+
+
+def t_values(diameters_mm, masses_g, initial_size_mm: float, ns=T_FAMILY) -> dict:
+    """t_n for each n in `ns`: the mass percentage of fragments passing (strictly smaller
+    than, as analysis.sieve_distribution) the aperture initial_size_mm / n."""
+    d = np.asarray(diameters_mm, dtype=float).ravel()
+    m = np.asarray(masses_g, dtype=float).ravel()
+    if d.size != m.size:
+        raise ValueError("diameters and masses differ in length")
+    total = float(m.sum())
+    out = {}
+    for n in ns:
+        s = float(initial_size_mm) / n
+        out[n] = 100.0 * float(m[d < s].sum()) / total if total > 0 else math.nan
+    return out
+
+
+def t_family(fragments_df: pd.DataFrame, initial_size_mm: float, sphere_diameter_max_mm:
+             float, ns=T_FAMILY) -> dict:
+    """The summary columns of the t-family of one run: `t{n}_pct`, the sieve
+    `t{n}_sieve_mm`, and `t{n}_resolved` (False when the sieve is below the largest
+    sphere diameter: a fragment is at least one sphere, so finer sizes are not resolved
+    and t_n is a lower bound set by the packing, not the rock)."""
+    tv = t_values(fragments_df["equivalent_diameter_mm"], fragments_df["mass_g"],
+                  initial_size_mm, ns)
+    out = {"initial_size_mm": float(initial_size_mm)}
+    for n in ns:
+        s = float(initial_size_mm) / n
+        out[f"t{n}_pct"] = tv[n]
+        out[f"t{n}_sieve_mm"] = s
+        out[f"t{n}_resolved"] = bool(s >= sphere_diameter_max_mm)
+    return out
+
+
+# ------------------------------------------------------------------------ JK model
+def jk_t10(ecs_kwh_per_t, A, b):
+    """The JK breakage model: t10 = A (1 - exp(-b Ecs)), Ecs in kWh/t, t10 and A in %."""
+    return A * (1.0 - np.exp(-b * np.asarray(ecs_kwh_per_t, dtype=float)))
+
+
+def _se(pcov, k):
+    v = float(pcov[k, k]) if np.all(np.isfinite(pcov)) else math.nan
+    return math.sqrt(v) if v >= 0 else math.nan
+
+
+def fit_jk(ecs_kwh_per_t, t10_pct) -> dict:
+    """Least-squares fit of t10 = A (1 - exp(-b Ecs)); returns A, b, A*b with their
+    standard errors (A*b's by the delta method), n and the rms residual. Fewer than 3
+    finite points, or no rise of t10 with energy, give NaN parameters."""
+    x = np.asarray(ecs_kwh_per_t, dtype=float).ravel()
+    y = np.asarray(t10_pct, dtype=float).ravel()
+    ok = np.isfinite(x) & np.isfinite(y) & (x > 0)
+    x, y = x[ok], y[ok]
+    nan = dict(A=math.nan, A_se=math.nan, b=math.nan, b_se=math.nan, Ab=math.nan,
+               Ab_se=math.nan, n=int(len(x)), rms_residual_pct=math.nan)
+    if len(x) < 3 or np.ptp(x) <= 0 or y.max() <= 0:
+        return nan
+    A0 = min(100.0, 1.2 * y.max())
+    b0 = 1.0 / float(np.median(x))
+    try:
+        p, pcov = curve_fit(jk_t10, x, y, p0=(A0, b0), bounds=([0.0, 0.0], [100.0, np.inf]),
+                            maxfev=20000)
+    except (RuntimeError, ValueError):
+        return nan
+    A, b = (float(v) for v in p)
+    A_se, b_se = _se(pcov, 0), _se(pcov, 1)
+    cov = float(pcov[0, 1]) if np.all(np.isfinite(pcov)) else math.nan
+    var_ab = b * b * A_se**2 + A * A * b_se**2 + 2.0 * A * b * cov
+    return dict(A=A, A_se=A_se, b=b, b_se=b_se, Ab=A * b,
+                Ab_se=math.sqrt(var_ab) if var_ab >= 0 else math.nan, n=int(len(x)),
+                rms_residual_pct=float(np.sqrt(np.mean((jk_t10(x, A, b) - y) ** 2))))
+
+
+# ------------------------------------------------------------------- Tavares model
+def lognormal_fit(energies) -> dict:
+    """Maximum-likelihood log-normal fit of positive specific fracture energies: the
+    median E50 = exp(mean ln E) and sigma = std(ln E) (ddof 1), with standard errors
+    se(E50) = E50 sigma / sqrt(n), se(sigma) = sigma / sqrt(2 (n - 1))."""
+    e = np.asarray(energies, dtype=float).ravel()
+    e = e[np.isfinite(e) & (e > 0)]
+    n = len(e)
+    if n < 2:
+        return dict(E50=float(e[0]) if n else math.nan, E50_se=math.nan, sigma=math.nan,
+                    sigma_se=math.nan, n=n)
+    le = np.log(e)
+    s = float(np.std(le, ddof=1))
+    E50 = float(np.exp(le.mean()))
+    return dict(E50=E50, E50_se=E50 * s / math.sqrt(n), sigma=s,
+                sigma_se=s / math.sqrt(2.0 * (n - 1)), n=n)
+
+
+def breakage_probability(E, E50, sigma):
+    """Tavares's breakage probability at specific energy E: the log-normal distribution
+    function P(E) = 1/2 [1 + erf(ln(E / E50) / (sqrt(2) sigma))]."""
+    E = np.asarray(E, dtype=float)
+    with np.errstate(divide="ignore"):
+        z = np.log(E / E50) / (math.sqrt(2.0) * sigma)
+    return 0.5 * (1.0 + erf(z))
+
+
+def e50_size(d_mm, Einf, d0_mm, phi):
+    """Tavares's size dependence of the median specific fracture energy:
+    E50(d) = Einf (1 + (d0 / d)^phi)."""
+    return Einf * (1.0 + (d0_mm / np.asarray(d_mm, dtype=float)) ** phi)
+
+
+def fit_e50_size(d_mm, e50, e50_se=None) -> dict:
+    """Weighted least-squares fit of E50(d) = Einf (1 + (d0/d)^phi) over sizes; returns
+    Einf, d0, phi with standard errors (NaN with fewer than 4 sizes: 3 parameters)."""
+    d = np.asarray(d_mm, dtype=float).ravel()
+    y = np.asarray(e50, dtype=float).ravel()
+    w = None if e50_se is None else np.asarray(e50_se, dtype=float).ravel()
+    ok = np.isfinite(d) & np.isfinite(y) & (d > 0) & (y > 0)
+    if w is not None:
+        ok &= np.isfinite(w) & (w > 0)
+    d, y = d[ok], y[ok]
+    w = w[ok] if w is not None else None
+    nan = dict(Einf=math.nan, Einf_se=math.nan, d0_mm=math.nan, d0_mm_se=math.nan,
+               phi=math.nan, phi_se=math.nan, n=int(len(d)))
+    if len(np.unique(d)) < 4:
+        return nan
+    order = np.argsort(d)
+    Einf0 = float(y[order][-1]) * 0.8
+    p0 = (Einf0, float(np.median(d)), 1.0)
+    try:
+        p, pcov = curve_fit(e50_size, d, y, p0=p0, sigma=w, absolute_sigma=w is not None,
+                            bounds=([0.0, 0.0, 0.01], [np.inf, np.inf, 10.0]), maxfev=50000)
+    except (RuntimeError, ValueError):
+        return nan
+    return dict(Einf=float(p[0]), Einf_se=_se(pcov, 0), d0_mm=float(p[1]),
+                d0_mm_se=_se(pcov, 1), phi=float(p[2]), phi_se=_se(pcov, 2), n=int(len(d)))
+
+
+# --------------------------------------------------- Tavares & King damage model
+def tk_damage_increment(Ek, Em_prev, D_prev, gamma):
+    """Tavares & King's (2002) damage of one impact of specific energy Ek on a particle
+    whose remaining fracture energy is Em_prev after damage D_prev:
+    D_n = [2 gamma / (5 - 2 gamma + 5 D_prev) * Ek / Em_prev]^(2 gamma / 5)."""
+    base = 2.0 * gamma / (5.0 - 2.0 * gamma + 5.0 * D_prev) * Ek / Em_prev
+    return base ** (2.0 * gamma / 5.0)
+
+
+def tk_damage_sequence(Ek, Em0, gamma, n_impacts: int) -> pd.DataFrame:
+    """The model's impacts: per impact n, the damage D_n, the fracture energy left
+    Em_n = Em_{n-1} (1 - D_n), and whether the particle breaks (Ek >= Em_{n-1})."""
+    rows, Em, D = [], float(Em0), 0.0
+    for n in range(1, int(n_impacts) + 1):
+        broke = Ek >= Em
+        D = 1.0 if broke else float(tk_damage_increment(Ek, Em, D, gamma))
+        Em_new = 0.0 if broke else Em * (1.0 - D)
+        rows.append((n, D, Em_new, broke))
+        if broke:
+            break
+        Em = Em_new
+    return pd.DataFrame(rows, columns=["impact", "damage", "fracture_energy_left", "broken"])
+
+
+def stiffness_damage(stiffness) -> np.ndarray:
+    """The damage of each impact from the specimen's stiffness (continuum damage:
+    k_n = k_{n-1} (1 - D_n)): D_n = 1 - k_n / k_{n-1}, D_1 = 0 for the first, whose
+    stiffness is the intact specimen's."""
+    k = np.asarray(stiffness, dtype=float).ravel()
+    D = np.zeros(len(k))
+    if len(k) > 1:
+        D[1:] = 1.0 - k[1:] / k[:-1]
+    return D
+
+
+def fit_tk_gamma(Ek, Em0, damage) -> dict:
+    """The damage-accumulation coefficient gamma of Tavares & King from the measured
+    damage D_1..D_m of impacts at specific energy Ek on particles of initial fracture
+    energy Em0 (the impacts before breakage): least squares of the model's D_n, solved
+    on a bracket gamma in (0.01, 2.49). Returns gamma, its standard error (from the
+    residuals and the numerical derivative), n and the rms residual."""
+    Dm = np.asarray(damage, dtype=float).ravel()
+    Dm = Dm[np.isfinite(Dm)]
+    nan = dict(gamma=math.nan, gamma_se=math.nan, n=int(len(Dm)), rms_residual=math.nan)
+    if len(Dm) == 0 or not (Ek > 0 and Em0 > 0) or Ek >= Em0:
+        return nan
+
+    def model(g):
+        seq = tk_damage_sequence(Ek, Em0, g, len(Dm))
+        d = seq["damage"].to_numpy()
+        return np.pad(d, (0, len(Dm) - len(d)), constant_values=1.0)
+
+    def sse(g):
+        return float(np.sum((model(g) - Dm) ** 2))
+
+    grid = np.linspace(0.02, 2.48, 247)
+    vals = np.array([sse(g) for g in grid])
+    k = int(np.argmin(vals))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    # refine on the bracket of the best grid point
+    res = minimize_scalar(sse, bounds=(lo, hi), method="bounded",
+                          options={"xatol": 1e-10})
+    g = float(res.x)
+    r = model(g) - Dm
+    h = 1e-6 * max(g, 1e-3)
+    J = (model(g + h) - model(g - h)) / (2.0 * h)
+    dof = max(len(Dm) - 1, 1)
+    s2 = float(np.sum(r**2)) / dof
+    jj = float(J @ J)
+    se = math.sqrt(s2 / jj) if jj > 0 and len(Dm) > 1 else math.nan
+    return dict(gamma=g, gamma_se=se, n=int(len(Dm)),
+                rms_residual=float(np.sqrt(np.mean(r**2))))
+
+
+def impacts_to_break(Ek, Em0, gamma, max_impacts: int = 10000) -> int:
+    """The number of impacts at Ek that break a particle of fracture energy Em0 in the
+    Tavares-King model (0 when it never breaks within max_impacts)."""
+    seq = tk_damage_sequence(Ek, Em0, gamma, max_impacts)
+    return int(seq["impact"].iloc[-1]) if bool(seq["broken"].iloc[-1]) else 0
+
+
+# ---------------------------------------------------------------------- liberation
+#: classes of weak-phase volume content (%) of the liberation spectrum: 0 (the strong
+#: phase liberated), (0, 10], (10, 20], ..., (90, 100), 100 (the weak phase liberated)
+LIBERATION_CLASSES = ("0", "0-10", "10-20", "20-30", "30-40", "40-50", "50-60", "60-70",
+                      "70-80", "80-90", "90-100", "100")
+
+
+def fragment_phase_content(labels, phase_weak, radii, density) -> pd.DataFrame:
+    """Per fragment: its mass and the volume fraction of the weak phase in it
+    (`weak_fraction`, 0..1), from the particle labels of analysis.fragments and a
+    per-particle flag of the weak phase."""
+    lab = np.asarray(labels, dtype=np.int64).ravel()
+    weak = np.asarray(phase_weak, dtype=bool).ravel()
+    r = np.asarray(radii, dtype=float).ravel()
+    if not (len(lab) == len(weak) == len(r)):
+        raise ValueError("labels, phase flags and radii differ in length")
+    k = int(lab.max()) + 1 if len(lab) else 0
+    vol = 4.0 / 3.0 * np.pi * r**3
+    v = np.bincount(lab, weights=vol, minlength=k)
+    vw = np.bincount(lab, weights=vol * weak, minlength=k)
+    rho = np.broadcast_to(np.asarray(density, dtype=float), r.shape)
+    m = np.bincount(lab, weights=vol * rho, minlength=k)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(v > 0, vw / v, np.nan)
+    return pd.DataFrame({"fragment_id": np.arange(k), "mass_g": m, "volume_mm3": v,
+                         "weak_fraction": frac})
+
+
+def _liberation_class(frac: np.ndarray) -> np.ndarray:
+    pct = 100.0 * np.asarray(frac, dtype=float)
+    out = np.empty(len(pct), dtype=object)
+    out[pct <= 0.0] = "0"
+    out[pct >= 100.0] = "100"
+    mid = (pct > 0.0) & (pct < 100.0)
+    k = np.clip(np.ceil(pct[mid] / 10.0).astype(int), 1, 10)
+    out[mid] = [LIBERATION_CLASSES[i] for i in k]
+    return out
+
+
+def liberation_spectrum(phase_content: pd.DataFrame) -> pd.DataFrame:
+    """The liberation spectrum: the mass percentage of the fragments in each class of
+    weak-phase content (LIBERATION_CLASSES), and the weak-phase mass in each class as a
+    percentage of all the weak phase (how much of it is exposed in liberated pieces)."""
+    pc = phase_content
+    cls = _liberation_class(pc["weak_fraction"].to_numpy())
+    m = pc["mass_g"].to_numpy()
+    mw = m * np.nan_to_num(pc["weak_fraction"].to_numpy())
+    total, total_w = float(m.sum()), float(mw.sum())
+    rows = []
+    for c in LIBERATION_CLASSES:
+        sel = cls == c
+        rows.append((c, 100.0 * m[sel].sum() / total if total > 0 else math.nan,
+                     100.0 * mw[sel].sum() / total_w if total_w > 0 else math.nan,
+                     int(sel.sum())))
+    return pd.DataFrame(rows, columns=["weak_content_class_pct", "mass_pct",
+                                       "weak_phase_mass_pct", "n_fragments"])
+
+
+def energy_for_t10(t10_pct, A, b):
+    """The specific energy (kWh/t) at which the JK model gives `t10_pct` (NaN beyond A)."""
+    if not (0 <= t10_pct < A and b > 0):
+        return math.nan
+    return -math.log(1.0 - t10_pct / A) / b
