@@ -17,15 +17,16 @@ import math
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import curve_fit, minimize_scalar
-from scipy.special import erf
+from scipy.optimize import brentq, curve_fit, minimize_scalar
+
+from .signals import fit_lognormal, lognormal_cdf
 
 __all__ = [
     "T_FAMILY", "J_PER_KG_PER_KWH_PER_T", "t_values", "t_family", "kwh_per_t",
     "jk_t10", "fit_jk", "lognormal_fit", "breakage_probability", "e50_size",
     "fit_e50_size", "tk_damage_increment", "tk_damage_sequence", "fit_tk_gamma",
     "stiffness_damage", "fragment_phase_content", "liberation_spectrum",
-    "LIBERATION_CLASSES", "impacts_to_break", "energy_for_t10",
+    "LIBERATION_CLASSES", "impacts_to_break", "energy_for_t10", "fit_tavares_king",
 ]
 
 #: the t-values reported per run: t2, t4, t10, t25, t50, t75
@@ -113,29 +114,21 @@ def fit_jk(ecs_kwh_per_t, t10_pct) -> dict:
 
 # ------------------------------------------------------------------- Tavares model
 def lognormal_fit(energies) -> dict:
-    """Maximum-likelihood log-normal fit of positive specific fracture energies: the
-    median E50 = exp(mean ln E) and sigma = std(ln E) (ddof 1), with standard errors
-    se(E50) = E50 sigma / sqrt(n), se(sigma) = sigma / sqrt(2 (n - 1))."""
-    e = np.asarray(energies, dtype=float).ravel()
-    e = e[np.isfinite(e) & (e > 0)]
-    n = len(e)
-    if n < 2:
-        return dict(E50=float(e[0]) if n else math.nan, E50_se=math.nan, sigma=math.nan,
-                    sigma_se=math.nan, n=n)
-    le = np.log(e)
-    s = float(np.std(le, ddof=1))
-    E50 = float(np.exp(le.mean()))
-    return dict(E50=E50, E50_se=E50 * s / math.sqrt(n), sigma=s,
-                sigma_se=s / math.sqrt(2.0 * (n - 1)), n=n)
+    """The log-normal fit of positive specific fracture energies (analysis.fit_lognormal:
+    maximum likelihood, median E50 and spread sigma, with its goodness of fit) and the
+    standard errors of the two parameters: se(E50) = E50 sigma / sqrt(n) (delta method
+    on ln E50), se(sigma) = sigma / sqrt(2 n)."""
+    f = fit_lognormal(energies)
+    n, E50, s = f["n"], f["E50"], f["sigma"]
+    f["E50_se"] = E50 * s / math.sqrt(n) if n >= 2 else math.nan
+    f["sigma_se"] = s / math.sqrt(2.0 * n) if n >= 2 else math.nan
+    return f
 
 
 def breakage_probability(E, E50, sigma):
     """Tavares's breakage probability at specific energy E: the log-normal distribution
-    function P(E) = 1/2 [1 + erf(ln(E / E50) / (sqrt(2) sigma))]."""
-    E = np.asarray(E, dtype=float)
-    with np.errstate(divide="ignore"):
-        z = np.log(E / E50) / (math.sqrt(2.0) * sigma)
-    return 0.5 * (1.0 + erf(z))
+    function of the specimens' fracture energies (Eq. 4.5, analysis.lognormal_cdf)."""
+    return lognormal_cdf(E, E50, sigma)
 
 
 def e50_size(d_mm, Einf, d0_mm, phi):
@@ -172,21 +165,29 @@ def fit_e50_size(d_mm, e50, e50_se=None) -> dict:
 
 
 # --------------------------------------------------- Tavares & King damage model
-def tk_damage_increment(Ek, Em_prev, D_prev, gamma):
+def tk_damage_increment(Ek, Em_prev, gamma):
     """Tavares & King's (2002) damage of one impact of specific energy Ek on a particle
-    whose remaining fracture energy is Em_prev after damage D_prev:
-    D_n = [2 gamma / (5 - 2 gamma + 5 D_prev) * Ek / Em_prev]^(2 gamma / 5)."""
-    base = 2.0 * gamma / (5.0 - 2.0 * gamma + 5.0 * D_prev) * Ek / Em_prev
-    return base ** (2.0 * gamma / 5.0)
+    whose fracture energy is Em_prev (Ek < Em_prev): the root D in (0, 1) of the implicit
+    D = [2 gamma / (2 gamma - 5 D + 5) * Ek / Em_prev]^(2 gamma / 5)."""
+    r = float(Ek) / float(Em_prev)
+    if not 0.0 <= r < 1.0:
+        raise ValueError("tk_damage_increment: needs 0 <= Ek < Em_prev (else it breaks)")
+    if r == 0.0:
+        return 0.0
+    e = 2.0 * gamma / 5.0
+
+    def f(D):
+        return D - (2.0 * gamma / (2.0 * gamma - 5.0 * D + 5.0) * r) ** e
+    return float(brentq(f, 0.0, 1.0, xtol=1e-15, rtol=1e-14))
 
 
 def tk_damage_sequence(Ek, Em0, gamma, n_impacts: int) -> pd.DataFrame:
     """The model's impacts: per impact n, the damage D_n, the fracture energy left
     Em_n = Em_{n-1} (1 - D_n), and whether the particle breaks (Ek >= Em_{n-1})."""
-    rows, Em, D = [], float(Em0), 0.0
+    rows, Em = [], float(Em0)
     for n in range(1, int(n_impacts) + 1):
         broke = Ek >= Em
-        D = 1.0 if broke else float(tk_damage_increment(Ek, Em, D, gamma))
+        D = 1.0 if broke else tk_damage_increment(Ek, Em, gamma)
         Em_new = 0.0 if broke else Em * (1.0 - D)
         rows.append((n, D, Em_new, broke))
         if broke:
@@ -196,13 +197,14 @@ def tk_damage_sequence(Ek, Em0, gamma, n_impacts: int) -> pd.DataFrame:
 
 
 def stiffness_damage(stiffness) -> np.ndarray:
-    """The damage of each impact from the specimen's stiffness (continuum damage:
-    k_n = k_{n-1} (1 - D_n)): D_n = 1 - k_n / k_{n-1}, D_1 = 0 for the first, whose
-    stiffness is the intact specimen's."""
+    """The damage each impact did, from the specimen's stiffness measured during each
+    impact (continuum damage: k_{n+1} = k_n (1 - D_n), the stiffness of impact n+1 being
+    the specimen's after impact n): D_n = 1 - k_{n+1} / k_n; NaN for the last impact,
+    whose damage no later impact measures."""
     k = np.asarray(stiffness, dtype=float).ravel()
-    D = np.zeros(len(k))
+    D = np.full(len(k), np.nan)
     if len(k) > 1:
-        D[1:] = 1.0 - k[1:] / k[:-1]
+        D[:-1] = 1.0 - k[1:] / k[:-1]
     return D
 
 
@@ -210,7 +212,7 @@ def fit_tk_gamma(Ek, Em0, damage) -> dict:
     """The damage-accumulation coefficient gamma of Tavares & King from the measured
     damage D_1..D_m of impacts at specific energy Ek on particles of initial fracture
     energy Em0 (the impacts before breakage): least squares of the model's D_n, solved
-    on a bracket gamma in (0.01, 2.49). Returns gamma, its standard error (from the
+    on gamma in (0.05, 30). Returns gamma, its standard error (from the
     residuals and the numerical derivative), n and the rms residual."""
     Dm = np.asarray(damage, dtype=float).ravel()
     Dm = Dm[np.isfinite(Dm)]
@@ -226,7 +228,7 @@ def fit_tk_gamma(Ek, Em0, damage) -> dict:
     def sse(g):
         return float(np.sum((model(g) - Dm) ** 2))
 
-    grid = np.linspace(0.02, 2.48, 247)
+    grid = np.geomspace(0.05, 30.0, 200)
     vals = np.array([sse(g) for g in grid])
     k = int(np.argmin(vals))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
@@ -243,6 +245,65 @@ def fit_tk_gamma(Ek, Em0, damage) -> dict:
     se = math.sqrt(s2 / jj) if jj > 0 and len(Dm) > 1 else math.nan
     return dict(gamma=g, gamma_se=se, n=int(len(Dm)),
                 rms_residual=float(np.sqrt(np.mean(r**2))))
+
+
+def fit_tavares_king(Ek, damage, Em0=None) -> dict:
+    """Tavares & King's damage-accumulation coefficient gamma (and, when `Em0` is not
+    given, the initial specific fracture energy Em0 > Ek) from the measured damage of
+    successive impacts at specific energy Ek that did not break the particle: least
+    squares of the model's damages, with standard errors from the Jacobian. With Em0
+    given this is fit_tk_gamma."""
+    from scipy.optimize import least_squares
+
+    if Em0 is not None:
+        f = fit_tk_gamma(Ek, Em0, damage)
+        f.update(Em0=float(Em0), Em0_se=0.0)
+        return f
+    Dm = np.asarray(damage, dtype=float).ravel()
+    Dm = Dm[np.isfinite(Dm)]
+    nan = dict(gamma=math.nan, gamma_se=math.nan, Em0=math.nan, Em0_se=math.nan,
+               n=int(len(Dm)), rms_residual=math.nan, note="")
+    if len(Dm) < 2 or not Ek > 0:
+        nan["note"] = "needs the damage of at least 2 impacts that did not break it"
+        return nan
+
+    def model(p):          # p = (ln(Em0 / Ek - 1), ln gamma), kept in a sane box
+        p = np.clip(p, [-12.0, -5.0], [12.0, 4.0])
+        em0 = Ek * (1.0 + math.exp(p[0]))
+        seq = tk_damage_sequence(Ek, em0, math.exp(p[1]), len(Dm))
+        d = seq["damage"].to_numpy()
+        return np.pad(d, (0, len(Dm) - len(d)), constant_values=1.0)
+
+    best = None
+    for u in np.linspace(-3.0, 4.0, 15):          # Em0 / Ek from 1.05 to 56
+        for v in np.log([0.3, 1.0, 3.0, 10.0]):
+            r = float(np.sum((model((u, v)) - Dm) ** 2))
+            if best is None or r < best[0]:
+                best = (r, u, v)
+    res = least_squares(lambda p: model(p) - Dm, x0=best[1:],
+                        bounds=([-12.0, -5.0], [12.0, 4.0]))
+    u, v = res.x
+    em0, g = Ek * (1.0 + math.exp(u)), math.exp(v)
+    r = res.fun
+    dof = len(Dm) - 2
+    J = res.jac
+    out = dict(gamma=g, Em0=em0, n=int(len(Dm)), rms_residual=float(np.sqrt(np.mean(r**2))),
+               gamma_se=math.nan, Em0_se=math.nan, note="")
+    if abs(u) > 11.0 or v <= -4.9 or v >= 3.9:
+        # at the edge of the search box: the damages do not determine the parameters
+        # (e.g. no damage after the first impacts: no accumulation to fit)
+        nan["note"] = "not identifiable: the fit ran to the edge of its search range"
+        return nan
+    if dof > 0:
+        try:
+            cov = np.linalg.inv(J.T @ J) * float(r @ r) / dof
+        except np.linalg.LinAlgError:
+            return out
+        # back to (Em0, gamma) by the delta method
+        du = Ek * math.exp(u)
+        out["Em0_se"] = float(abs(du) * math.sqrt(max(cov[0, 0], 0.0)))
+        out["gamma_se"] = float(g * math.sqrt(max(cov[1, 1], 0.0)))
+    return out
 
 
 def impacts_to_break(Ek, Em0, gamma, max_impacts: int = 10000) -> int:

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SilcsimError
+from ..layout import STRESS_STRAIN
 from ..relations import RELATIONS, THESIS, Calibration, Relation
 
 __all__ = ["fit_calibration", "fit_relation", "calibration_points", "comparison_table",
@@ -343,7 +344,7 @@ def representative_runs(results_dirs) -> dict:
         dirs = dict(zip(*read_manifest(d)[["job_id", "out_dir"]].to_numpy().T))
         for _, row in df.iterrows():
             kind = str(row[_EXPERIMENT])
-            path = Path(dirs.get(row["job_id"], "")) / "stress_strain.parquet"
+            path = Path(dirs.get(row["job_id"], "")) / STRESS_STRAIN
             if kind not in ("ucs", "tension") or not path.is_file():
                 continue
             vals = pd.to_numeric(row[list(_DEFAULTS_T31)], errors="coerce").to_numpy(float)

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SilcsimError
+from ..layout import SUMMARY
 
 __all__ = ["match_force", "format_iterations"]
 
@@ -62,7 +63,7 @@ def _trial_config(base: dict, cohesion: float, seed: int) -> dict:
 def _one_run(run, cfg: dict, out_dir: str) -> float:
     """One specimen: its fracture force (cached: a finished run folder is read back)."""
     out = Path(out_dir)
-    summary = out / "summary.parquet"
+    summary = out / SUMMARY
     if summary.exists():
         import pandas as pd
 

@@ -434,6 +434,9 @@ def _cross_checks(c: dict) -> None:
         raise ConfigError("run.duration: required when run.stop is fixed; give the time to "
                           "run after first contact, e.g. 0.35 ms (or use run.stop: adaptive)")
     ball = c["ball"]
+    if ball["impacts"] > 1 and ball["mode"] != "dynamic":
+        raise ConfigError(f"ball.impacts: {ball['impacts']} impacts need ball.mode: dynamic "
+                          "(a kinematic ball never rebounds); set ball.mode: dynamic")
     if ball["speed"] is None and c.get("experiment", "silc") == "silc":
         if ball["mode"] == "kinematic" and ball["drop_height"] == 0:
             raise ConfigError("ball.drop_height: a kinematic ball needs a drop height > 0 "

@@ -210,6 +210,13 @@ SCHEMA: tuple[Field, ...] = (
       "specimen", range=">= 0"),
     F("ball.stiffness_factor", "dimensionless", 4.0, "ball contact k = factor x Yb x pi x r "
       "per sphere", range="> 0"),
+    F("ball.impacts", "int", 1, "repeated impacts (dynamic ball): strike the same specimen "
+      "this many times, carrying its broken bonds and positions from one impact to the "
+      "next; the run stops at the first impact that breaks it (analysis."
+      "broken_mass_fraction)", range=">= 1"),
+    F("ball.settle_time", "time", "0.1 ms", "repeated impacts: after the ball has left, the "
+      "specimen comes to rest for this long (kinetic damping: all sphere velocities are "
+      "zeroed every 50 steps) before the next impact", range=">= 0"),
     F("ball.ramp_steps", "int", 1000, "kinematic mode: steps over which the speed ramps up "
       "linearly from 0", range=">= 0"),
     # ---- run
@@ -257,6 +264,9 @@ SCHEMA: tuple[Field, ...] = (
       is_list=True, items=2),
     F("analysis.major_fragment_fraction", "dimensionless", 0.1, "a fragment is major when "
       "its mass is at least this fraction of the specimen's", range="(0, 1]"),
+    F("analysis.broken_mass_fraction", "dimensionless", 0.9, "repeated impacts: the "
+      "specimen counts as broken when its largest fragment holds less than this fraction "
+      "of its mass", range="(0, 1)"),
     # ---- output
     F("output.vtk_times", "time", [], "times after first contact at which to write VTK "
       "snapshots (empty: none)", range=">= 0", is_list=True),

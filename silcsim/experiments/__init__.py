@@ -11,6 +11,10 @@ def run_job(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool = 
     """Run the experiment a resolved config names into out_dir; returns its summary row.
     The job is done when out_dir/summary.parquet exists (written last, atomically)."""
     kind = cfg.get("experiment", "silc")
+    if kind == "silc" and cfg["ball"]["impacts"] > 1:
+        from .repeated import run_repeated
+        return run_repeated(cfg, Path(out_dir), progress=progress, resume=resume,
+                            checkpoint_every=checkpoint_every)
     if kind == "silc":
         from .silc import run_silc
         return run_silc(cfg, Path(out_dir), progress=progress, resume=resume,

@@ -73,8 +73,8 @@ class ProgressOp(Operation):
 
     trigger = Trigger(every_chunk=True)
 
-    def __init__(self, bar):
-        self.bar, self.sim = bar, None
+    def __init__(self, bar, close: bool = True):
+        self.bar, self.sim, self.closes = bar, None, close
 
     def start(self, sim):
         self.sim = sim
@@ -85,7 +85,8 @@ class ProgressOp(Operation):
     def close(self):
         if self.sim is not None:
             self.bar.update(self.sim, self.sim.n_broken, force=True)
-        self.bar.close()
+        if self.closes:         # else the caller closes it (one bar over several drives)
+            self.bar.close()
 
 
 class CheckpointOp(Operation):
@@ -93,15 +94,16 @@ class CheckpointOp(Operation):
     its wall-clock interval and on SIGTERM / SIGUSR1 (then the run stops with
     RunInterrupted)."""
 
-    def __init__(self, ckpt, end_step: int):
-        self.ckpt, self.end = ckpt, end_step
+    def __init__(self, ckpt, end_step: int, close: bool = True):
+        self.ckpt, self.end, self.closes = ckpt, end_step, close
         self.trigger = Trigger(period=ckpt.every, every_chunk=True)
 
     def __call__(self, sim):
         self.ckpt.after_chunk(sim, self.end)
 
     def close(self):
-        self.ckpt.close()
+        if self.closes:         # else the caller closes it (one checkpointer, many drives)
+            self.ckpt.close()
 
 
 def drive(sim, end_step: int, operations: list, chunk: int = 200) -> str | None:

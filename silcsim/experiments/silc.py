@@ -23,7 +23,20 @@ from ..config import config_hash, dump_yaml, flatten
 from ..engine import Ball, Rod, Simulation, time_step
 from ..engine.stepper import kinematic_ball_step
 from ..errors import SilcsimError
-from ..layout import FINAL_STATE, versions, write_npz
+from ..layout import (
+    CHECKPOINT,
+    CHECKPOINT_META,
+    CONFIG,
+    FINAL_STATE,
+    FRAGMENTS,
+    LIBERATION,
+    SIEVE,
+    SUMMARY,
+    SUMMARY_JSON,
+    TIMESERIES,
+    versions,
+    write_npz,
+)
 from ..specimen.model import TAG_ROD, Specimen
 from .common import (
     Checkpointer,
@@ -205,14 +218,14 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
     t_pack0 = time.perf_counter()
     sim, spec, info = build_silc(cfg)
     t_setup = time.perf_counter() - t_pack0
-    ck = out / "checkpoint.npz"
+    ck = out / CHECKPOINT
     chash = config_hash(cfg)
     if resume:
         meta = start_from_checkpoint(sim, out, chash)
         if checkpoint_every is None:
             checkpoint_every = meta.get("checkpoint_every")
     elif sim.is_root:
-        (out / "config.yaml").write_text(dump_yaml(cfg))
+        (out / CONFIG).write_text(dump_yaml(cfg))
     every = int(checkpoint_every if checkpoint_every is not None else
                 cfg["run"]["checkpoint_every"] or 0)
     end = _end_step(cfg, info)
@@ -227,11 +240,11 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
     ops = [ProgressOp(bar)]
     if snap_steps:
         ops.append(SnapshotOp(spec, out, info, snap_steps))
-    ops.append(CheckpointOp(ckpt, end))
     if adaptive:
         stop_at = Trigger(period=CHECK_EVERY, after=info["contact_step"])
         ops += [StopRule(lambda s: fracture_over(s, cfg, info), "fracture_over", stop_at),
                 StopRule(lambda s: ball_rebounded(s, cfg, info), "ball_rebounded", stop_at)]
+    ops.append(CheckpointOp(ckpt, end))       # last: it saves the step's final state
     stop_reason = (drive(sim, end, ops, chunk=CHECK_EVERY)
                    or ("time_cap" if adaptive else "duration"))
     info["checkpoints_written"] = ckpt.saved
@@ -240,8 +253,8 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
     sim.gather()
     if not sim.is_root:   # MPI: rank 0 writes the results
         return {"status": "done", "steps": int(sim.step)}
-    summary = _write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason)
-    for p in (ck, out / "checkpoint.json"):
+    summary = write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason)
+    for p in (ck, out / CHECKPOINT_META):
         if p.exists():
             p.unlink()
     return summary
@@ -307,7 +320,55 @@ def _write_snapshot(sim, spec, out, info, vtk: bool):
                           "spheres": counts})
 
 
-def _write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason) -> dict:
+def input_energy(sim, cfg: dict, meas: dict) -> tuple[float, str]:
+    """The energy the test puts in, as a drop-weight test counts it: a dynamic ball's
+    kinetic energy at impact (1/2 m v0^2); a kinematic ball has no energy of its own
+    (its motion is prescribed), so the work it did on the specimen."""
+    if cfg["ball"]["mode"] == "dynamic":
+        v0 = impact_speed(cfg)
+        return 0.5 * cfg["ball"]["mass"] * v0 * v0, "ball kinetic energy at impact"
+    return float(meas.get("ball_work_mJ", np.nan)), "work of the prescribed ball"
+
+
+def breakage_measures(sim, spec, cfg, frag, labels, meas, mass) -> dict:
+    """The comminution columns of the summary (analysis.breakage): the t-family against
+    the intact specimen's equivalent diameter (the size measure of the fragments), the
+    specific input and fracture energies in kWh/t, and for two-phase specimens each
+    fragment's weak-phase content and the liberation spectrum."""
+    from ..analysis import equivalent_diameter
+    from ..analysis.breakage import (
+        fragment_phase_content,
+        kwh_per_t,
+        liberation_spectrum,
+        t_family,
+    )
+
+    d0 = float(equivalent_diameter(np.sum(4.0 / 3.0 * np.pi * spec.radii**3)))
+    row = t_family(frag, d0, 2.0 * spec.r_max)
+    e_in, source = input_energy(sim, cfg, meas)
+    row.update(input_energy_mJ=e_in, input_energy_source=source,
+               specific_input_energy_kWh_per_t=float(kwh_per_t(e_in, mass)),
+               specific_fracture_energy_kWh_per_t=float(kwh_per_t(
+                   meas.get("fracture_energy_mJ", np.nan), mass)))
+    out = {"row": row}
+    weak = spec.phase == 1
+    if weak.any():
+        pc = fragment_phase_content(labels, weak, spec.radii, cfg["material"]["density"])
+        lib = liberation_spectrum(pc)
+        out["weak_fraction"] = pc.set_index("fragment_id").loc[
+            frag["fragment_id"], "weak_fraction"].to_numpy()
+        out["liberation"] = lib
+        by = lib.set_index("weak_content_class_pct")
+        row["weak_phase_liberated_pct"] = float(by.loc["100", "weak_phase_mass_pct"])
+        row["strong_phase_liberated_mass_pct"] = float(by.loc["0", "mass_pct"])
+    return out
+
+
+def write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason,
+                  measure_from_step: int | None = None, extra: dict | None = None) -> dict:
+    """The run's result files (summary.parquet last). The fracture measures come from the
+    records from `measure_from_step` on (repeated impacts: the last impact), `extra`
+    adds summary columns."""
     ts = sim.series()
     nb = sim.n_bonds
     ts["broken_bonds"] = nb - ts["intact_bonds"]
@@ -318,7 +379,9 @@ def _write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason) -> dic
                                          a["filter_cutoff"], a["filter_order"])
     density = cfg["material"]["density"]
     mass = specimen_mass(spec, density)
-    meas = silc_measures(ts, mass, nb, dt_rec, cutoff_khz=a["filter_cutoff"],
+    ts_meas = ts if measure_from_step is None else \
+        ts[ts["step"] >= measure_from_step].reset_index(drop=True)
+    meas = silc_measures(ts_meas, mass, nb, dt_rec, cutoff_khz=a["filter_cutoff"],
                          order=a["filter_order"], stiffness_range=tuple(a["stiffness_range"]),
                          collapse_fraction=cfg["run"]["stop_force_fraction"])
     alive = sim.bonds.alive.astype(bool)
@@ -327,6 +390,7 @@ def _write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason) -> dic
     fsum = fragment_summary(frag, a["major_fragment_fraction"])
     sieve = sieve_distribution(frag["equivalent_diameter_mm"].to_numpy(),
                                frag["mass_g"].to_numpy())
+    breakage = breakage_measures(sim, spec, cfg, frag, labels, meas, mass)
     r = spec.radii
     broken = ~alive
     fsa = float(spec.meta.get("fsa_mm2", 0.0) or 0.0)
@@ -360,17 +424,24 @@ def _write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason) -> dic
                                        if cfg["ball"]["mode"] == "dynamic" else np.nan),
     })
     row.update(meas)
+    row.update(breakage.pop("row"))
+    row.update(extra or {})
     if cfg["output"].get("timeseries", True):
-        write_parquet(ts, out / "timeseries.parquet")
+        write_parquet(ts, out / TIMESERIES)
+    if "weak_fraction" in breakage:
+        frag["weak_fraction"] = breakage["weak_fraction"]
+        lib = breakage["liberation"]
+        lib.insert(0, "job_id", row["job_id"])
+        write_parquet(lib, out / LIBERATION)
     frag.insert(0, "job_id", row["job_id"])
-    write_parquet(frag, out / "fragments.parquet")
+    write_parquet(frag, out / FRAGMENTS)
     sieve.insert(0, "job_id", row["job_id"])
-    write_parquet(sieve, out / "sieve.parquet")
+    write_parquet(sieve, out / SIEVE)
     write_npz(out / FINAL_STATE, x=sim.particles.x, v=sim.particles.v,
               alive=sim.bonds.alive, break_step=sim.bonds.break_step, labels=labels,
               r=spec.radii, bonds=spec.bonds, x0=spec.positions,
               contact_step=info["contact_step"], dt_ms=sim.dt)
     write_json({k: (v if not isinstance(v, (np.generic,)) else v.item()) for k, v in row.items()
-                if not k.startswith("config.")}, out / "summary.json")
-    write_parquet(pd.DataFrame([row]), out / "summary.parquet")   # last: marks the job done
+                if not k.startswith("config.")}, out / SUMMARY_JSON)
+    write_parquet(pd.DataFrame([row]), out / SUMMARY)   # last: marks the job done
     return row

@@ -22,7 +22,16 @@ from ..analysis import peak_stress, poisson_ratio, youngs_modulus
 from ..config import config_hash, dump_yaml, flatten
 from ..engine import Platens, Simulation, time_step
 from ..errors import ConfigError
-from ..layout import CHECKPOINT, CHECKPOINT_META, versions, write_npz
+from ..layout import (
+    CHECKPOINT,
+    CHECKPOINT_META,
+    CONFIG,
+    STRESS_STRAIN,
+    SUMMARY,
+    SUMMARY_JSON,
+    versions,
+    write_npz,
+)
 from .common import (
     Checkpointer,
     Progress,
@@ -172,7 +181,7 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
         if checkpoint_every is None:
             checkpoint_every = meta.get("checkpoint_every")
     else:
-        (out / "config.yaml").write_text(dump_yaml(cfg))
+        (out / CONFIG).write_text(dump_yaml(cfg))
     every = int(checkpoint_every if checkpoint_every is not None else
                 run["checkpoint_every"] or 0)
     ckpt = Checkpointer(sim, out, chash, every, run["checkpoint_minutes"],
@@ -221,10 +230,10 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
     ss["axial_strain_loading"] = ea
     ss["diametral_strain_loading"] = ed
     ss["platen_strain_loading"] = ep
-    write_parquet(ss, out / "stress_strain.parquet")
+    write_parquet(ss, out / STRESS_STRAIN)
     write_json({k2: v for k2, v in row.items() if not k2.startswith("config.")},
-               out / "summary.json")
-    write_parquet(pd.DataFrame([row]), out / "summary.parquet")   # last: marks the job done
+               out / SUMMARY_JSON)
+    write_parquet(pd.DataFrame([row]), out / SUMMARY)   # last: marks the job done
     for p in (out / CHECKPOINT, out / CHECKPOINT_META, out / GAUGES):
         p.unlink(missing_ok=True)
     return row

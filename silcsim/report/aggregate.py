@@ -37,15 +37,16 @@ import numpy as np
 import pandas as pd
 
 from ..errors import SilcsimError
+from ..layout import SUMMARY, SUMMARY_JSON, TIMESERIES
 
 __all__ = ["aggregate", "load_study", "load_studies", "pool_studies", "not_fractured",
            "compute_stats", "measure_columns", "Study",
            "RESULTS_NAME", "STATS_NAME", "STAT_SUFFIXES", "LOGNORMAL_COLUMNS",
-           "ENERGY_MEASURE", "read_table", "write_table"]
+           "ENERGY_MEASURE", "read_table", "write_table", "add_breakage_fits",
+           "liberation_by_group"]
 
 RESULTS_NAME = "results.parquet"
 STATS_NAME = "stats.parquet"
-SUMMARY = "summary.parquet"
 ENERGY_MEASURE = "specific_fracture_energy_J_per_kg"
 MIN_FIT_GOODNESS = 3     # fewer energies: E50 and sigma, but no R^2 / KS of the fit
 STAT_SUFFIXES = ("n", "mean", "sd", "se", "median")
@@ -185,7 +186,6 @@ def read_summary_files(paths) -> pd.DataFrame:
 CACHE_NAME = ".silcsim-aggregate-cache.parquet"
 
 
-SUMMARY_JSON = "summary.json"
 
 
 def _read_parallel(paths):
@@ -326,7 +326,7 @@ def _campaign_folder(results_dir: Path):
         return read_manifest(results_dir), info, "campaign"
     if (results_dir / "jobs").is_dir():
         return None, info, "jobs"
-    if (results_dir / SUMMARY).is_file() or (results_dir / "timeseries.parquet").is_file():
+    if (results_dir / SUMMARY).is_file() or (results_dir / TIMESERIES).is_file():
         return None, info, "single"
     return None, info, "empty"
 
@@ -661,7 +661,84 @@ def compute_stats(results: pd.DataFrame, group_columns, measures) -> pd.DataFram
     out = out.copy().reset_index()
     if "__all" in out.columns:
         out = out.drop(columns="__all")
+    out = add_breakage_fits(out, done, group_columns)
     return out[head + [c for c in out.columns if c not in head]]
+
+
+#: swept keys that set the impact energy, and those that set the specimen's size
+ENERGY_KEYS = ("ball.drop_height", "ball.speed", "ball.mass")
+SIZE_KEYS = ("specimen.size", "specimen.diameter", "specimen.length")
+INPUT_ENERGY = "specific_input_energy_kWh_per_t"
+
+
+def _is_key(column: str, keys) -> bool:
+    return any(column == k or (column.startswith(k + "_") and "." not in column[len(k):])
+               for k in keys)
+
+
+def _classes(done: pd.DataFrame, columns: list):
+    """(key tuple, rows) per class of the given columns (one class when there are none)."""
+    if not columns:
+        yield (), done
+        return
+    for key, grp in done.groupby(columns, dropna=False, sort=True):
+        yield (key if isinstance(key, tuple) else (key,)), grp
+
+
+def add_breakage_fits(stats: pd.DataFrame, done: pd.DataFrame, group_columns) -> pd.DataFrame:
+    """The campaign-level breakage parameters on the stats rows (analysis.breakage;
+    docs/breakage.md):
+
+    - per group, the standard errors of the log-normal E50 and sigma (Tavares's
+      breakage-probability distribution of the specific fracture energy);
+    - per size class (the groups that differ only in impact energy: ball.drop_height,
+      speed or mass), the JK fit t10 = A (1 - exp(-b Ecs)) over its runs: jk_A_pct, jk_b
+      (t/kWh), jk_Ab with standard errors, and the share of runs whose t10 is resolved;
+    - over the groups that differ only in size (specimen.size / diameter / length), the
+      fit E50(d) = Einf (1 + (d0/d)^phi) with d the intact specimens' equivalent diameter.
+    """
+    from ..analysis.breakage import fit_e50_size, fit_jk
+
+    out = stats.copy()
+    if "E50_J_per_kg" in out:
+        n = out["lognormal_n"].astype(float).where(out["lognormal_n"] >= 2)
+        out["E50_J_per_kg_se"] = out["E50_J_per_kg"] * out["lognormal_sigma"] / np.sqrt(n)
+        out["lognormal_sigma_se"] = out["lognormal_sigma"] / np.sqrt(2.0 * n)
+    group_columns = [c for c in group_columns if c in done.columns and c in out.columns]
+    size_class = [c for c in group_columns if not _is_key(c, ENERGY_KEYS)]
+    if {"t10_pct", INPUT_ENERGY} <= set(done.columns) and \
+            len(size_class) < len(group_columns):
+        cols = ["jk_A_pct", "jk_A_pct_se", "jk_b_t_per_kWh", "jk_b_t_per_kWh_se", "jk_Ab",
+                "jk_Ab_se", "jk_n", "jk_rms_residual_pct", "jk_t10_resolved_fraction"]
+        fits = {}
+        for key, grp in _classes(done, size_class):
+            f = fit_jk(pd.to_numeric(grp[INPUT_ENERGY], errors="coerce"),
+                       pd.to_numeric(grp["t10_pct"], errors="coerce"))
+            res = grp["t10_resolved"].astype(float).mean() if "t10_resolved" in grp \
+                else np.nan
+            fits[key] = [f["A"], f["A_se"], f["b"], f["b_se"], f["Ab"], f["Ab_se"], f["n"],
+                         f["rms_residual_pct"], res]
+        rows = [fits.get(tuple(r) if size_class else (), [np.nan] * len(cols))
+                for r in out[size_class].itertuples(index=False)] if size_class else \
+            [fits[()]] * len(out)
+        out = pd.concat([out, pd.DataFrame(rows, columns=cols, index=out.index)], axis=1)
+    shape_class = [c for c in size_class if not _is_key(c, SIZE_KEYS)]
+    if "E50_J_per_kg" in out and "initial_size_mm" in done.columns and \
+            len(shape_class) < len(size_class):
+        cols = ["tavares_Einf_J_per_kg", "tavares_Einf_J_per_kg_se", "tavares_d0_mm",
+                "tavares_d0_mm_se", "tavares_phi", "tavares_phi_se", "tavares_n_sizes"]
+        d = done.groupby(group_columns, dropna=False, sort=True)["initial_size_mm"].mean()
+        sized = out.join(d.rename("__d"), on=group_columns)
+        fits = {}
+        for key, grp in _classes(sized, shape_class):
+            f = fit_e50_size(grp["__d"], grp["E50_J_per_kg"], grp.get("E50_J_per_kg_se"))
+            fits[key] = [f["Einf"], f["Einf_se"], f["d0_mm"], f["d0_mm_se"], f["phi"],
+                         f["phi_se"], f["n"]]
+        rows = [fits.get(tuple(r) if shape_class else (), [np.nan] * len(cols))
+                for r in out[shape_class].itertuples(index=False)] if shape_class else \
+            [fits[()]] * len(out)
+        out = pd.concat([out, pd.DataFrame(rows, columns=cols, index=out.index)], axis=1)
+    return out
 
 
 # ------------------------------------------------------------------ writing
@@ -734,3 +811,41 @@ def aggregate(results_dir, out=None, *, write: bool = True):
         write_table(study.results, rpath)
         write_table(study.stats, spath)
     return study.results, study.stats
+
+
+def liberation_by_group(study: Study) -> pd.DataFrame:
+    """The liberation spectrum per sweep point (e.g. per grade): each finished two-phase
+    run's liberation.parquet, pooled by mass (class mass summed over the runs of the
+    group, as a percentage of their total mass). Empty when no run has one."""
+    from ..layout import LIBERATION
+
+    done = study.done if hasattr(study, "done") else study.results
+    keys = [c for c in study.group_columns if c in done.columns]
+    parts = []
+    for _, row in done.iterrows():
+        p = Path(str(row.get("out_dir", ""))) / LIBERATION
+        if not p.is_file():
+            continue
+        lib = pd.read_parquet(p)
+        m = float(row.get("specimen_mass_g", np.nan))
+        weak = m * float(row.get("grade_achieved", np.nan))
+        lib["mass_g"] = lib["mass_pct"] / 100.0 * m
+        lib["weak_mass_g"] = lib["weak_phase_mass_pct"] / 100.0 * weak
+        for k in keys:
+            lib[k] = row[k]
+        parts.append(lib)
+    cols = keys + ["weak_content_class_pct", "mass_pct", "weak_phase_mass_pct", "n_runs",
+                   "n_fragments"]
+    if not parts:
+        return pd.DataFrame(columns=cols)
+    allp = pd.concat(parts, ignore_index=True)
+    g = allp.groupby(keys + ["weak_content_class_pct"], sort=False, dropna=False)
+    out = g.agg(mass_g=("mass_g", "sum"), weak_mass_g=("weak_mass_g", "sum"),
+                n_runs=("job_id", "nunique"), n_fragments=("n_fragments", "sum")).reset_index()
+    tot = out.groupby(keys, dropna=False)["mass_g"].transform("sum") if keys else \
+        out["mass_g"].sum()
+    totw = out.groupby(keys, dropna=False)["weak_mass_g"].transform("sum") if keys else \
+        out["weak_mass_g"].sum()
+    out["mass_pct"] = 100.0 * out["mass_g"] / tot
+    out["weak_phase_mass_pct"] = 100.0 * out["weak_mass_g"] / totw
+    return out[cols]

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ...layout import SIEVE, TIMESERIES
 from ..aggregate import ENERGY_MEASURE, Study, not_fractured
 
 DEFAULT_EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"   # package data
@@ -493,7 +494,7 @@ TS_COLS = ("time_ms", "rod_force_N", "rod_force_filtered_N", "ball_force_N", "ba
 
 
 def read_timeseries(out_dir) -> pd.DataFrame | None:
-    p = Path(out_dir) / "timeseries.parquet"
+    p = Path(out_dir) / TIMESERIES
     if not p.is_file():
         return None
     try:
@@ -506,7 +507,7 @@ def read_timeseries(out_dir) -> pd.DataFrame | None:
 
 
 def read_sieve(out_dir) -> pd.DataFrame | None:
-    p = Path(out_dir) / "sieve.parquet"
+    p = Path(out_dir) / SIEVE
     if not p.is_file():
         return None
     try:
