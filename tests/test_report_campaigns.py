@@ -27,7 +27,7 @@ SILC_SINGLE = {"fig4.1b_force_histories_of_specimens", "fig4.2_force_time_filter
                "fig4.3_force_deformation_stiffness",
                "fig4.4_force_bonds_energy_time"}
 SIZE = {"fig5.5_fracture_force_vs_size", "fig5.6_stiffness_vs_size",
-        "fig5.7_energy_cdf_by_size"}
+        "fig5.7_energy_cdf_by_size", "breakage_e50_vs_size"}
 BY_SIZE_VS_MEASURED = {"fig6.4-8.2_fracture_force_by_size_cylinder",
                        "fig8.3_experiment_vs_dem_parity"}
 EXPECTED = {
@@ -58,7 +58,15 @@ EXPECTED = {
                                               "sweep_material_cohesion", "energy_cdf_by_group"},
     # no measured sphere forces ship (the thesis gives them only as plots)
     "barbosa-spheres-quick": SILC_SINGLE | SIZE,
+    "energy-quick": SILC_SINGLE | {"breakage_t10_vs_energy", "sweep_ball_drop_height",
+                                   "energy_cdf_by_group"},
+    "tavares-size-quick": SILC_SINGLE | SIZE,
 }
+
+
+# the synthetic campaigns' breakage parameters (recovered from them below)
+JK_A, JK_B = 50.0, 1.5
+TAVARES_EINF, TAVARES_D0, TAVARES_PHI = 40.0, 5.0, 1.2
 
 
 def _measures(cfg: dict, repeat: int, rng) -> dict:
@@ -72,16 +80,26 @@ def _measures(cfg: dict, repeat: int, rng) -> dict:
                 ("ucs_MPa" if cfg["experiment"] == "ucs" else "uts_MPa"):
                     s * (1 + 0.01 * rng.standard_normal()),
                 "peak_reached": True}
+    sc, b = cfg["specimen"], cfg["ball"]
+    D = sc["diameter"] if sc["shape"] in ("cylinder", "sphere") else 10.0
+    L = sc["length"] if sc["shape"] == "cylinder" else D
+    d0 = float(np.cbrt(6.0 / np.pi * 0.6 * np.pi * D * D * L / 4.0))   # equivalent diameter
+    ecs = b["mass"] * cfg["gravity"] * b["drop_height"] / 0.8 / 3600.0   # kWh/t
+    breakage = {"initial_size_mm": d0, "specific_input_energy_kWh_per_t": ecs,
+                "t10_pct": JK_A * (1 - np.exp(-JK_B * ecs)) + rng.normal(0, 1.0),
+                "t10_resolved": True,
+                "specific_fracture_energy_J_per_kg": float(
+                    TAVARES_EINF * (1 + (TAVARES_D0 / d0) ** TAVARES_PHI)
+                    * np.exp(rng.normal(0.0, 0.3)))}
     f = 10.0 * m["cohesion"] * (1 + 0.1 * rng.standard_normal())
     return {"fracture_force_N": f, "max_rod_force_N": f, "fractured": True,
             "stiffness_N_per_mm": 5000.0 * (1 + 0.05 * rng.standard_normal()),
-            "specific_fracture_energy_J_per_kg": float(np.exp(rng.normal(np.log(80), 0.3))),
             "deformation_at_peak_mm": 0.15, "broken_bonds_end_pct": 25.0,
             "damage_pct": 2.0 * cfg["specimen"]["cracks"]["count"] / 30,
             "fsa_mm2": 2.0 * cfg["specimen"]["cracks"]["count"], "nfsa_mm2": 500.0,
             "n_fragments": 40, "n_major_fragments": 2,
             "grade_achieved": cfg["specimen"]["phases"]["grade"],
-            "time_of_first_contact_ms": 0.05}
+            "time_of_first_contact_ms": 0.05, **breakage}
 
 
 def synthesize(campaign: Path, out: Path) -> Path:
@@ -124,3 +142,35 @@ def test_every_campaign_is_covered():
              if not p.stem.endswith("-thesis")}
     missing = quick - set(EXPECTED)
     assert not missing, f"campaigns without an expected figure set: {sorted(missing)}"
+
+
+def test_energy_campaign_stats_carry_the_jk_fit_of_its_runs(tmp_path):
+    """stats.parquet's jk_* columns are the JK fit of the campaign's runs (one size class
+    here), and they recover the parameters the synthetic t10 values were drawn from."""
+    from silcsim.analysis.breakage import fit_jk
+
+    st = load_study(synthesize(ROOT / "campaigns" / "energy-quick.yaml", tmp_path / "e"))
+    row = st.stats.iloc[0]
+    direct = fit_jk(st.done["specific_input_energy_kWh_per_t"], st.done["t10_pct"])
+    assert (st.stats["jk_A_pct"] == direct["A"]).all()
+    assert row["jk_b_t_per_kWh"] == direct["b"] and row["jk_Ab"] == direct["Ab"]
+    assert row["jk_n"] == len(st.done) == 12
+    for k, v in (("jk_A_pct", JK_A), ("jk_b_t_per_kWh", JK_B), ("jk_Ab", JK_A * JK_B)):
+        assert abs(row[k] - v) < 4 * row[k + "_se"], (k, row[k], row[k + "_se"])
+
+
+def test_size_campaign_stats_carry_the_e50_size_fit(tmp_path):
+    """The tavares_* columns are the fit of E50(d) over the per-size log-normal E50s."""
+    from silcsim.analysis.breakage import fit_e50_size
+    from silcsim.report.aggregate import tavares_sizes
+
+    st = load_study(synthesize(ROOT / "campaigns" / "tavares-size-quick.yaml", tmp_path / "t"))
+    sizes = [c for c in st.group_columns if c.startswith("specimen.")]
+    per = tavares_sizes(st.done, sizes)
+    assert len(per) == 5 and (per["n"] == 3).all()
+    assert np.all(np.diff(per["size_mm"]) > 0)
+    f = fit_e50_size(per["size_mm"], per["E50_J_per_kg"], per["E50_J_per_kg_se"])
+    assert (st.stats["tavares_Einf_J_per_kg"] == f["Einf"]).all()
+    assert (st.stats["tavares_phi"] == f["phi"]).all() and f["n"] == 5
+    # smaller specimens need more energy per mass (the synthetic E50 falls with size)
+    assert per["E50_J_per_kg"].iloc[0] > per["E50_J_per_kg"].iloc[-1]

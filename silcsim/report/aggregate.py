@@ -43,7 +43,7 @@ __all__ = ["aggregate", "load_study", "load_studies", "pool_studies", "not_fract
            "compute_stats", "measure_columns", "Study",
            "RESULTS_NAME", "STATS_NAME", "STAT_SUFFIXES", "LOGNORMAL_COLUMNS",
            "ENERGY_MEASURE", "read_table", "write_table", "add_breakage_fits",
-           "liberation_by_group"]
+           "liberation_by_group", "tavares_sizes", "ENERGY_KEYS", "SIZE_KEYS"]
 
 RESULTS_NAME = "results.parquet"
 STATS_NAME = "stats.parquet"
@@ -685,6 +685,23 @@ def _classes(done: pd.DataFrame, columns: list):
         yield (key if isinstance(key, tuple) else (key,)), grp
 
 
+def tavares_sizes(done: pd.DataFrame, size_cols: list) -> pd.DataFrame:
+    """Per specimen size (the runs of each value of the size keys, whatever the impact
+    energy): the size d (mean equivalent diameter of the intact specimens) and the
+    log-normal fit of the specific fracture energy, E50 and sigma with standard errors."""
+    from ..analysis.breakage import lognormal_fit
+
+    rows = []
+    for key, grp in _classes(done, size_cols):
+        f = lognormal_fit(pd.to_numeric(grp[ENERGY_MEASURE], errors="coerce").to_numpy(
+            dtype=float))
+        rows.append((*key, float(pd.to_numeric(grp["initial_size_mm"]).mean()), f["E50"],
+                     f["E50_se"], f["sigma"], f["sigma_se"], f["n"]))
+    return pd.DataFrame(rows, columns=[*size_cols, "size_mm", "E50_J_per_kg",
+                                       "E50_J_per_kg_se", "lognormal_sigma",
+                                       "lognormal_sigma_se", "n"]).sort_values("size_mm")
+
+
 def add_breakage_fits(stats: pd.DataFrame, done: pd.DataFrame, group_columns) -> pd.DataFrame:
     """The campaign-level breakage parameters on the stats rows (analysis.breakage;
     docs/breakage.md):
@@ -694,8 +711,10 @@ def add_breakage_fits(stats: pd.DataFrame, done: pd.DataFrame, group_columns) ->
     - per size class (the groups that differ only in impact energy: ball.drop_height,
       speed or mass), the JK fit t10 = A (1 - exp(-b Ecs)) over its runs: jk_A_pct, jk_b
       (t/kWh), jk_Ab with standard errors, and the share of runs whose t10 is resolved;
-    - over the groups that differ only in size (specimen.size / diameter / length), the
-      fit E50(d) = Einf (1 + (d0/d)^phi) with d the intact specimens' equivalent diameter.
+    - over the sizes (specimen.size / diameter / length) of each class of the other
+      keys, the fit E50(d) = Einf (1 + (d0/d)^phi): per size the log-normal E50 of the
+      runs of that size (`tavares_sizes`, pooled over impact energies), d the intact
+      specimens' equivalent diameter.
     """
     from ..analysis.breakage import fit_e50_size, fit_jk
 
@@ -706,12 +725,15 @@ def add_breakage_fits(stats: pd.DataFrame, done: pd.DataFrame, group_columns) ->
         out["lognormal_sigma_se"] = out["lognormal_sigma"] / np.sqrt(2.0 * n)
     group_columns = [c for c in group_columns if c in done.columns and c in out.columns]
     size_class = [c for c in group_columns if not _is_key(c, ENERGY_KEYS)]
-    if {"t10_pct", INPUT_ENERGY} <= set(done.columns) and \
+    # the JK model needs an impact energy: the free ball's (a kinematic ball has no limit)
+    dynamic = done["config.ball.mode"] == "dynamic" if "config.ball.mode" in done else \
+        pd.Series(False, index=done.index)
+    if {"t10_pct", INPUT_ENERGY} <= set(done.columns) and dynamic.any() and \
             len(size_class) < len(group_columns):
         cols = ["jk_A_pct", "jk_A_pct_se", "jk_b_t_per_kWh", "jk_b_t_per_kWh_se", "jk_Ab",
                 "jk_Ab_se", "jk_n", "jk_rms_residual_pct", "jk_t10_resolved_fraction"]
         fits = {}
-        for key, grp in _classes(done, size_class):
+        for key, grp in _classes(done[dynamic], size_class):
             f = fit_jk(pd.to_numeric(grp[INPUT_ENERGY], errors="coerce"),
                        pd.to_numeric(grp["t10_pct"], errors="coerce"))
             res = grp["t10_resolved"].astype(float).mean() if "t10_resolved" in grp \
@@ -723,18 +745,18 @@ def add_breakage_fits(stats: pd.DataFrame, done: pd.DataFrame, group_columns) ->
             [fits[()]] * len(out)
         out = pd.concat([out, pd.DataFrame(rows, columns=cols, index=out.index)], axis=1)
     shape_class = [c for c in size_class if not _is_key(c, SIZE_KEYS)]
-    if "E50_J_per_kg" in out and "initial_size_mm" in done.columns and \
-            len(shape_class) < len(size_class):
+    size_cols = [c for c in size_class if _is_key(c, SIZE_KEYS)]
+    if size_cols and {"initial_size_mm", ENERGY_MEASURE} <= set(done.columns):
         cols = ["tavares_Einf_J_per_kg", "tavares_Einf_J_per_kg_se", "tavares_d0_mm",
                 "tavares_d0_mm_se", "tavares_phi", "tavares_phi_se", "tavares_n_sizes"]
-        d = done.groupby(group_columns, dropna=False, sort=True)["initial_size_mm"].mean()
-        sized = out.join(d.rename("__d"), on=group_columns)
         fits = {}
-        for key, grp in _classes(sized, shape_class):
-            f = fit_e50_size(grp["__d"], grp["E50_J_per_kg"], grp.get("E50_J_per_kg_se"))
+        for key, grp in _classes(done, shape_class):
+            per_size = tavares_sizes(grp, size_cols)
+            f = fit_e50_size(per_size["size_mm"], per_size["E50_J_per_kg"],
+                             per_size["E50_J_per_kg_se"])
             fits[key] = [f["Einf"], f["Einf_se"], f["d0_mm"], f["d0_mm_se"], f["phi"],
                          f["phi_se"], f["n"]]
-        rows = [fits.get(tuple(r) if shape_class else (), [np.nan] * len(cols))
+        rows = [fits.get(tuple(r), [np.nan] * len(cols))
                 for r in out[shape_class].itertuples(index=False)] if shape_class else \
             [fits[()]] * len(out)
         out = pd.concat([out, pd.DataFrame(rows, columns=cols, index=out.index)], axis=1)
