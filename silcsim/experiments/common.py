@@ -64,6 +64,28 @@ def start_from_checkpoint(sim, out: Path, chash: str) -> dict:
     return meta
 
 
+def start_run(sim, cfg: dict, out: Path, chash: str, resume: bool, checkpoint_every,
+              extra=None, restore=None) -> "Checkpointer":
+    """The start every experiment shares: a fresh run writes its config.yaml; a resumed
+    one loads the checkpoint (and, through `restore`, the experiment's own state saved
+    beside it by `extra`) and keeps its checkpoint interval. Returns the Checkpointer."""
+    from ..config import dump_yaml
+    from ..layout import CONFIG
+
+    if resume:
+        meta = start_from_checkpoint(sim, out, chash)
+        if restore is not None:
+            restore()
+        if checkpoint_every is None:
+            checkpoint_every = meta.get("checkpoint_every")
+    elif sim.is_root:
+        (out / CONFIG).write_text(dump_yaml(cfg))
+    run = cfg["run"]
+    every = int(checkpoint_every if checkpoint_every is not None else
+                run["checkpoint_every"] or 0)
+    return Checkpointer(sim, out, chash, every, run["checkpoint_minutes"], extra=extra)
+
+
 class Checkpointer:
     """When a run writes its restart checkpoint (checkpoint.npz + checkpoint.json):
     every run.checkpoint_every steps, every run.checkpoint_minutes of wall clock (the

@@ -31,15 +31,14 @@ import pandas as pd
 from ..analysis import fragments as fragment_table
 from ..analysis import load_collapsed, lowpass, silc_measures
 from ..analysis.fragments import fragment_summary
-from ..config import config_hash, dump_yaml
+from ..config import config_hash
 from ..engine.state import B_FX, B_FY, B_FZ, B_VX, B_VY, B_VZ, B_X, B_Y, B_Z
 from ..errors import ConfigError
-from ..layout import CHECKPOINT, CHECKPOINT_META, CONFIG, IMPACTS
+from ..layout import CHECKPOINT, CHECKPOINT_META, IMPACTS
 from .common import (
-    Checkpointer,
     Progress,
     specimen_mass,
-    start_from_checkpoint,
+    start_run,
     write_json,
     write_parquet,
 )
@@ -242,7 +241,7 @@ def run_repeated(cfg: dict, out_dir, *, progress=None, resume=False,
                           "without mpiexec/srun (or set ball.impacts: 1)")
     t_setup = time.perf_counter() - t0
     chash = config_hash(cfg)
-    b, run = cfg["ball"], cfg["run"]
+    b = cfg["ball"]
     v0 = impact_speed(cfg)
     mass = specimen_mass(spec, cfg["material"]["density"])
     cap_ms, _ = time_cap(cfg, info)
@@ -252,17 +251,9 @@ def run_repeated(cfg: dict, out_dir, *, progress=None, resume=False,
     st = {"impact": 1, "phase": "impact", "start": int(sim.step),
           "contact": int(info["contact_step"]), "end": int(info["contact_step"]) + cap,
           "broken_before": 0, "rows": []}
-    if resume:
-        meta = start_from_checkpoint(sim, out, chash)
-        st = _state(out / STATE) or st
-        if checkpoint_every is None:
-            checkpoint_every = meta.get("checkpoint_every")
-    else:
-        (out / CONFIG).write_text(dump_yaml(cfg))
-    every = int(checkpoint_every if checkpoint_every is not None else
-                run["checkpoint_every"] or 0)
-    ckpt = Checkpointer(sim, out, chash, every, run["checkpoint_minutes"],
-                        extra=lambda: write_json(st, out / STATE))
+    ckpt = start_run(sim, cfg, out, chash, resume, checkpoint_every,
+                     extra=lambda: write_json(st, out / STATE),
+                     restore=lambda: st.update(_state(out / STATE) or {}))
     bar = Progress(b["impacts"] * (cap + settle) * sim.dt, progress)
     stop_every = Trigger(period=CHECK_EVERY)
     try:

@@ -19,14 +19,13 @@ import pandas as pd
 from ..analysis import fragments as fragment_table
 from ..analysis import load_collapsed, lowpass, sieve_distribution, silc_measures
 from ..analysis.fragments import fragment_summary, new_fracture_surface_area
-from ..config import config_hash, dump_yaml, flatten
+from ..config import config_hash, flatten
 from ..engine import Ball, Rod, Simulation, time_step
 from ..engine.stepper import kinematic_ball_step
 from ..errors import SilcsimError
 from ..layout import (
     CHECKPOINT,
     CHECKPOINT_META,
-    CONFIG,
     FINAL_STATE,
     FRAGMENTS,
     LIBERATION,
@@ -39,12 +38,11 @@ from ..layout import (
 )
 from ..specimen.model import TAG_ROD, Specimen
 from .common import (
-    Checkpointer,
     Progress,
     load_specimen,
     materials,
     specimen_mass,
-    start_from_checkpoint,
+    start_run,
     write_json,
     write_parquet,
 )
@@ -220,14 +218,7 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
     t_setup = time.perf_counter() - t_pack0
     ck = out / CHECKPOINT
     chash = config_hash(cfg)
-    if resume:
-        meta = start_from_checkpoint(sim, out, chash)
-        if checkpoint_every is None:
-            checkpoint_every = meta.get("checkpoint_every")
-    elif sim.is_root:
-        (out / CONFIG).write_text(dump_yaml(cfg))
-    every = int(checkpoint_every if checkpoint_every is not None else
-                cfg["run"]["checkpoint_every"] or 0)
+    ckpt = start_run(sim, cfg, out, chash, resume, checkpoint_every)
     end = _end_step(cfg, info)
     adaptive = cfg["run"]["stop"] == "adaptive"
     bar = Progress(end * sim.dt, progress if sim.is_root else False)
@@ -236,7 +227,6 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
         for t in cfg["output"].get(key) or []:
             st = info["contact_step"] + int(round(t / sim.dt))
             snap_steps[st] = snap_steps.get(st, False) or vtk
-    ckpt = Checkpointer(sim, out, chash, every, cfg["run"]["checkpoint_minutes"])
     ops = [ProgressOp(bar)]
     if snap_steps:
         ops.append(SnapshotOp(spec, out, info, snap_steps))

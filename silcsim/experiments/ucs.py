@@ -19,13 +19,12 @@ import numpy as np
 import pandas as pd
 
 from ..analysis import peak_stress, poisson_ratio, youngs_modulus
-from ..config import config_hash, dump_yaml, flatten
+from ..config import config_hash, flatten
 from ..engine import Platens, Simulation, time_step
 from ..errors import ConfigError
 from ..layout import (
     CHECKPOINT,
     CHECKPOINT_META,
-    CONFIG,
     STRESS_STRAIN,
     SUMMARY,
     SUMMARY_JSON,
@@ -33,12 +32,11 @@ from ..layout import (
     write_npz,
 )
 from .common import (
-    Checkpointer,
     Progress,
     load_specimen,
     materials,
     specimen_mass,
-    start_from_checkpoint,
+    start_run,
     write_json,
     write_parquet,
 )
@@ -175,17 +173,10 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
     chash = config_hash(cfg)
     gauges = GaugeSampler(l25, l75, ring, gauge0, ring_r0, height, area, sign, dt,
                           max_steps)
-    if resume:       # the engine state, and the gauge readings taken so far
-        meta = start_from_checkpoint(sim, out, chash)
-        gauges.load(out / GAUGES)
-        if checkpoint_every is None:
-            checkpoint_every = meta.get("checkpoint_every")
-    else:
-        (out / CONFIG).write_text(dump_yaml(cfg))
-    every = int(checkpoint_every if checkpoint_every is not None else
-                run["checkpoint_every"] or 0)
-    ckpt = Checkpointer(sim, out, chash, every, run["checkpoint_minutes"],
-                        extra=lambda: gauges.save(out / GAUGES))
+    # the engine state, and the gauge readings taken so far
+    ckpt = start_run(sim, cfg, out, chash, resume, checkpoint_every,
+                     extra=lambda: gauges.save(out / GAUGES),
+                     restore=lambda: gauges.load(out / GAUGES))
     failed = StopRule(lambda s: s.n_broken > 0 and has_failed(gauges.stress(),
                                                               run["stop_force_fraction"]),
                       "failed", Trigger(period=CHECK_EVERY, steps=(max_steps,)))
