@@ -59,3 +59,34 @@ def cli(*args):
     from silcsim.cli import main
 
     return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def interrupt_run(run, cfg, out, when):
+    """Run `run(cfg, out)` as a job that gets SIGUSR1 (a SLURM time limit) at the first
+    chunk boundary where when(sim) holds: it must checkpoint and stop with
+    RunInterrupted, leaving a checkpoint and no summary."""
+    import signal
+
+    import pytest
+
+    import silcsim.experiments.common as common
+    from silcsim.errors import RunInterrupted
+
+    orig = common.Checkpointer.after_chunk
+    fired = []
+
+    def after_chunk(self, sim, end):
+        if not fired and when(sim):
+            fired.append(sim.step)
+            self._on_signal(signal.SIGUSR1, None)
+        return orig(self, sim, end)
+    common.Checkpointer.after_chunk = after_chunk
+    try:
+        with pytest.raises(RunInterrupted):
+            run(cfg, out)
+    finally:
+        common.Checkpointer.after_chunk = orig
+    from pathlib import Path
+
+    assert (Path(out) / "checkpoint.npz").exists() and not (Path(out) / "summary.parquet").exists()
+    return fired[0]

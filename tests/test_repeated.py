@@ -2,6 +2,7 @@
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import interrupt_run
 
 from silcsim.config import load_config
 from silcsim.errors import ConfigError
@@ -74,28 +75,13 @@ def test_damaging_impacts_resume_bit_identically(tmp_path):
     """Stopped mid-way (as by a signal) and resumed, a repeated-impact run gives the
     uninterrupted run's impacts to the last bit; the first impact damages the specimen
     and the stiffness falls."""
-    import silcsim.experiments.common as common
-    from silcsim.errors import RunInterrupted
-
     cfg = cfg_with("ball.impacts=3")
     ref = run_job(cfg, tmp_path / "ref")
     imp0 = pd.read_parquet(tmp_path / "ref" / "impacts.parquet")
     assert imp0["broken_bonds_new"].iloc[0] > 0
     assert imp0["stiffness_N_per_mm"].iloc[1] < imp0["stiffness_N_per_mm"].iloc[0]
     stop_at = int(imp0["end_step"].iloc[0]) + 2000          # in the settle phase
-    orig = common.Checkpointer.after_chunk
-
-    def after_chunk(self, sim, end):
-        if sim.step >= stop_at and not getattr(self, "_fired", False):
-            self._fired = True
-            self._on_signal(15, None)
-        return orig(self, sim, end)
-    common.Checkpointer.after_chunk = after_chunk
-    try:
-        with pytest.raises(RunInterrupted):
-            run_job(cfg, tmp_path / "cut")
-    finally:
-        common.Checkpointer.after_chunk = orig
+    interrupt_run(run_job, cfg, tmp_path / "cut", lambda sim: sim.step >= stop_at)
     row = run_job(cfg, tmp_path / "cut", resume=True)
     imp = pd.read_parquet(tmp_path / "cut" / "impacts.parquet")
     pd.testing.assert_frame_equal(imp, imp0, check_exact=True)

@@ -2,6 +2,7 @@
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import interrupt_run
 
 from silcsim.analysis import peak_stress, poisson_ratio, youngs_modulus
 from silcsim.config import load_config
@@ -130,30 +131,10 @@ def test_ucs_checkpoints_and_resumes_like_silc(quick_ucs, tmp_path):
     """UCS/tension runs share the SILC test's checkpoints: stopped (as by a signal) after a
     checkpoint, then resumed, the stress-strain series and the UCS equal the uninterrupted
     run's to the last bit."""
-    import signal
-
-    from silcsim.errors import RunInterrupted
-
     row0, ss0 = quick_ucs
     cfg = quick_config("ucs", {"duration": "0.3 ms", "checkpoint_every": 1000})
     # a signal arrives while the run is under way: it checkpoints and stops
-    import silcsim.experiments.common as common
-
-    calls = {"n": 0}
-    orig = common.Checkpointer.after_chunk
-
-    def after_chunk(self, sim, end):
-        calls["n"] += 1
-        if calls["n"] == 60:           # step 3000, mid-test
-            self._on_signal(signal.SIGUSR1, None)
-        return orig(self, sim, end)
-    common.Checkpointer.after_chunk = after_chunk
-    try:
-        with pytest.raises(RunInterrupted):
-            run_job(cfg, tmp_path)
-    finally:
-        common.Checkpointer.after_chunk = orig
-    assert (tmp_path / "checkpoint.npz").exists() and not (tmp_path / "summary.parquet").exists()
+    assert interrupt_run(run_job, cfg, tmp_path, lambda sim: sim.step >= 3000) == 3000
     row = run_job(cfg, tmp_path, resume=True)
     ss = pd.read_parquet(tmp_path / "stress_strain.parquet")
     pd.testing.assert_frame_equal(ss, ss0, check_exact=True)
@@ -167,25 +148,11 @@ def test_ucs_resumes_from_a_checkpoint_between_two_gauge_samples(quick_ucs, tmp_
     uninterrupted one."""
     import json
 
-    import silcsim.experiments.common as common
-    from silcsim.errors import RunInterrupted
     from silcsim.layout import CHECKPOINT_META
 
     row0, ss0 = quick_ucs
     cfg = quick_config("ucs", {"duration": "0.3 ms", "checkpoint_every": 1030})
-    orig = common.Checkpointer.after_chunk
-
-    def after_chunk(self, sim, end):           # the job is killed just after step 2060
-        out = orig(self, sim, end)
-        if sim.step == 2060:
-            raise RunInterrupted("killed")
-        return out
-    common.Checkpointer.after_chunk = after_chunk
-    try:
-        with pytest.raises(RunInterrupted):
-            run_job(cfg, tmp_path)
-    finally:
-        common.Checkpointer.after_chunk = orig
+    interrupt_run(run_job, cfg, tmp_path, lambda sim: sim.step >= 2060)
     assert json.loads((tmp_path / CHECKPOINT_META).read_text())["step"] == 2060
     row = run_job(cfg, tmp_path, resume=True)
     ss = pd.read_parquet(tmp_path / "stress_strain.parquet")

@@ -164,12 +164,16 @@ def fig_tavares(study: Study, w: _Writer):
           "log-normal breakage probability.")
 
 
+def _some_run_wrote(study: Study, name: str) -> bool:
+    d = study.done
+    return "out_dir" in d and any((Path(str(p)) / name).is_file()
+                                  for p in d["out_dir"].head(50))
+
+
 def has_liberation(study: Study) -> bool:
     from ...layout import LIBERATION
 
-    d = study.done
-    return "out_dir" in d and any((Path(str(p)) / LIBERATION).is_file()
-                                  for p in d["out_dir"].head(50))
+    return _some_run_wrote(study, LIBERATION)
 
 
 def fig_liberation(study: Study, w: _Writer):
@@ -207,9 +211,7 @@ def fig_liberation(study: Study, w: _Writer):
 def has_impacts(study: Study) -> bool:
     from ...layout import IMPACTS
 
-    d = study.done
-    return "out_dir" in d and any((Path(str(p)) / IMPACTS).is_file()
-                                  for p in d["out_dir"].head(50))
+    return _some_run_wrote(study, IMPACTS)
 
 
 def fig_impacts(study: Study, w: _Writer, most: int = 12):
