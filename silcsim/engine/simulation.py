@@ -116,6 +116,130 @@ def time_step(density, r_min, r_max, youngs_modulus, dt_factor=0.2):
                                  / (math.pi * youngs_modulus * r_max))
 
 
+def make_particles(positions, radii, density, masses, velocities, angular_velocities,
+                   orientations, tags) -> Particles:
+    """The particle arrays (SPEC 3.1): masses from the density unless given, I = 2/5 m r^2,
+    at rest with unit orientation unless given."""
+    x = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3).copy()
+    r = np.ascontiguousarray(radii, dtype=np.float64).ravel().copy()
+    n = len(r)
+    if masses is None:
+        if density is None:
+            raise ValueError("give density or masses")
+        masses = density * 4.0 / 3.0 * np.pi * r**3
+    m = np.ascontiguousarray(masses, dtype=np.float64).ravel().copy()
+    inertia = 0.4 * m * r**2
+    v = np.zeros((n, 3)) if velocities is None else np.array(velocities, dtype=np.float64)
+    w = np.zeros((n, 3)) if angular_velocities is None else np.array(angular_velocities,
+                                                                     dtype=np.float64)
+    q = np.zeros((n, 4)) if orientations is None else np.array(orientations,
+                                                               dtype=np.float64)
+    if orientations is None:
+        q[:, 0] = 1.0
+    tag = np.ones(n, dtype=np.int32) if tags is None else np.asarray(tags, dtype=np.int32)
+    return Particles(x, v.reshape(n, 3), q.reshape(n, 4), w.reshape(n, 3), r, m, inertia,
+                     x.copy(), tag.copy(), np.zeros((n, 3)), np.zeros((n, 3)))
+
+
+def make_bonds(P: Particles, bonds, bond_material, materials, rotated: bool):
+    """The bond arrays (SPEC 3.2), created from the current configuration (D in body
+    frame 1 = world at q = 1), with each bond's constants from its material; returns
+    (Bonds, bond_material)."""
+    x, r, q, n = P.x, P.r, P.q, len(P.r)
+    bonds = np.zeros((0, 2), dtype=np.int64) if bonds is None else \
+        np.ascontiguousarray(bonds, dtype=np.int64).reshape(-1, 2)
+    nb = len(bonds)
+    bm = np.zeros(nb, dtype=np.int64) if bond_material is None else \
+        np.asarray(bond_material, dtype=np.int64)
+    bi = bonds[:, 0].copy()
+    bj = bonds[:, 1].copy()
+    D = x[bj] - x[bi]
+    if rotated and nb:
+        from .vec import qrotate_inv  # bonds created on rotated particles
+        D = np.array([qrotate_inv(tuple(q[a]), tuple(d)) for a, d in zip(bi, D)]).reshape(-1, 3)
+    mat = materials
+    Y = np.array([mat[k].youngs_modulus for k in bm]) if nb else np.zeros(0)
+    nu = np.array([mat[k].poisson_ratio for k in bm]) if nb else np.zeros(0)
+    C = np.array([mat[k].cohesion for k in bm]) if nb else np.zeros(0)
+    ta = np.array([mat[k].tan_angle for k in bm]) if nb else np.zeros(0)
+    const = bond_constants(D, r[bi], r[bj], Y, nu, C, ta) if nb else np.zeros((0, 11))
+    bptr, bidx, bside, bslot = adjacency(n, bi, bj)
+    B = Bonds(bi, bj, np.ascontiguousarray(D), np.ascontiguousarray(const),
+              np.ones(nb, dtype=np.uint8), np.zeros(nb), np.zeros(nb), np.zeros(nb),
+              np.full(nb, -1, dtype=np.int64), np.zeros((2 * nb, 6)),
+              bptr, bidx, bside, bslot)
+    return B, bm
+
+
+def make_walls(x, r, rod: Rod | None, ball: Ball | None, platens: Platens | None):
+    """The rod (SPEC 3.4) or the platens, and the ball (SPEC 3.5): per-sphere spring
+    constants and glued sets; returns (Walls, ball state, ball mode)."""
+    n = len(r)
+    rod_k = np.zeros(n)
+    rod_bonded = np.zeros(n, dtype=np.uint8)
+    rod_tagged = np.zeros(n, dtype=np.uint8)
+    ball_k = np.zeros(n)
+    if rod is not None:
+        rod_k = rod.stiffness * np.pi * r
+        if rod.esys_rebond:
+            rod_tagged = (np.ones(n, bool) if rod.tagged is None else
+                          np.asarray(rod.tagged, bool)).astype(np.uint8)
+            pick_rod_bonded(x, np.arange(n), rod_tagged, rod.bond_distance, rod_bonded)
+        else:
+            rod_bonded = (x[:, 1] < rod.bond_distance).astype(np.uint8)
+    ballstate = np.zeros(N_BALL)
+    mode = BALL_NONE
+    if ball is not None:
+        ball_k = ball.stiffness * np.pi * r
+        mode = {"kinematic": BALL_KINEMATIC, "dynamic": BALL_DYNAMIC}[ball.mode]
+        ballstate[B_X], ballstate[B_Y], ballstate[B_Z] = ball.centre
+        ballstate[B_VY] = -ball.speed if mode == BALL_DYNAMIC else 0.0
+    top_bonded = np.zeros(n, dtype=np.uint8)
+    wall_v = np.zeros(2)
+    if platens is not None:
+        if rod is not None:
+            raise ValueError("give either rod or platens")
+        rod_k = platens.stiffness * np.pi * r
+        lo, hi = float(x[:, 1].min()), float(x[:, 1].max())
+        rod_bonded = (x[:, 1] < lo + platens.band).astype(np.uint8)
+        top_bonded = ((x[:, 1] > hi - platens.band) & (rod_bonded == 0)).astype(np.uint8)
+        sign = {"compression": 1.0, "tension": -1.0}[platens.mode]
+        wall_v[:] = (0.5 * sign * platens.speed, -0.5 * sign * platens.speed)
+    walls = Walls(rod_k, rod_bonded, rod_tagged, ball_k, top_bonded, np.zeros(2), wall_v)
+    return walls, ballstate, mode
+
+
+def make_parameters(dt, gravity, skin, rmax, cm: Material, ke_limit, rod, ball, platens,
+                    mode, contacts, contact_after_break):
+    """The kernels' flat parameter vectors: prm (floats) and iprm (integers)."""
+    prm = np.zeros(N_PRM)
+    prm[P_DT] = dt
+    prm[P_GY] = -gravity
+    prm[P_SKIN] = skin
+    prm[P_RMAX] = rmax
+    prm[P_CY] = cm.youngs_modulus
+    prm[P_CNU] = cm.poisson_ratio
+    prm[P_MU_S] = cm.friction
+    prm[P_MU_D] = cm.friction if cm.friction_dynamic is None else cm.friction_dynamic
+    prm[P_KE_LIMIT] = ke_limit
+    if ball is not None:
+        prm[P_BALL_R] = ball.radius
+        prm[P_BALL_M] = ball.mass
+        prm[P_BALL_V0] = ball.speed
+        prm[P_BALL_RAMP] = ball.ramp_steps
+    if rod is not None:
+        prm[P_ROD_BAND] = rod.bond_distance
+    if platens is not None:
+        prm[P_WALL_RAMP] = platens.ramp_steps
+    iprm = np.zeros(N_IPRM, dtype=np.int64)
+    iprm[I_BALL_MODE] = mode
+    iprm[I_ROD_CONTACT] = int(rod is not None and rod.contact)
+    iprm[I_ROD_REBOND] = int(rod is not None and rod.esys_rebond)
+    iprm[I_CONTACTS] = int(bool(contacts))
+    iprm[I_CONTACT_DELAY] = int(contact_after_break == "rebuild")
+    return prm, iprm
+
+
 class Simulation:
     """Bonded-particle DEM simulation (SPEC 3) built from arrays.
 
@@ -138,90 +262,17 @@ class Simulation:
                  angular_velocities=None, orientations=None, tags=None, contacts=True,
                  record_every=1, threads=0, ke_limit=math.inf, check_dt=True,
                  contact_after_break="immediate"):
-        x = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3).copy()
-        r = np.ascontiguousarray(radii, dtype=np.float64).ravel().copy()
-        n = len(r)
-        if masses is None:
-            if density is None:
-                raise ValueError("give density or masses")
-            masses = density * 4.0 / 3.0 * np.pi * r**3
-        m = np.ascontiguousarray(masses, dtype=np.float64).ravel().copy()
-        inertia = 0.4 * m * r**2
-        v = np.zeros((n, 3)) if velocities is None else np.array(velocities, dtype=np.float64)
-        w = np.zeros((n, 3)) if angular_velocities is None else np.array(angular_velocities,
-                                                                         dtype=np.float64)
-        q = np.zeros((n, 4)) if orientations is None else np.array(orientations,
-                                                                   dtype=np.float64)
-        if orientations is None:
-            q[:, 0] = 1.0
-        tag = np.ones(n, dtype=np.int32) if tags is None else np.asarray(tags, dtype=np.int32)
-        self.particles = Particles(x, v.reshape(n, 3), q.reshape(n, 4), w.reshape(n, 3), r, m,
-                                   inertia, x.copy(), tag.copy(), np.zeros((n, 3)),
-                                   np.zeros((n, 3)))
+        self.particles = make_particles(positions, radii, density, masses, velocities,
+                                        angular_velocities, orientations, tags)
+        P = self.particles
+        x, r, n = P.x, P.r, len(P.r)
         self.materials = list(materials) if materials else [Material(youngs_modulus=1.0)]
         cm = contact_material or self.materials[0]
         self.density = density
-        # bonds: created from the current configuration (D in body frame 1 = world at q = 1)
-        bonds = np.zeros((0, 2), dtype=np.int64) if bonds is None else \
-            np.ascontiguousarray(bonds, dtype=np.int64).reshape(-1, 2)
-        nb = len(bonds)
-        bm = np.zeros(nb, dtype=np.int64) if bond_material is None else \
-            np.asarray(bond_material, dtype=np.int64)
-        bi = bonds[:, 0].copy()
-        bj = bonds[:, 1].copy()
-        D = x[bj] - x[bi]
-        if orientations is not None and nb:
-            from .vec import qrotate_inv  # bonds created on rotated particles
-            D = np.array([qrotate_inv(tuple(q[a]), tuple(d)) for a, d in zip(bi, D)]).reshape(-1, 3)
-        mat = self.materials
-        Y = np.array([mat[k].youngs_modulus for k in bm]) if nb else np.zeros(0)
-        nu = np.array([mat[k].poisson_ratio for k in bm]) if nb else np.zeros(0)
-        C = np.array([mat[k].cohesion for k in bm]) if nb else np.zeros(0)
-        ta = np.array([mat[k].tan_angle for k in bm]) if nb else np.zeros(0)
-        const = bond_constants(D, r[bi], r[bj], Y, nu, C, ta) if nb else np.zeros((0, 11))
-        bptr, bidx, bside, bslot = adjacency(n, bi, bj)
-        self.bonds = Bonds(bi, bj, np.ascontiguousarray(D), np.ascontiguousarray(const),
-                           np.ones(nb, dtype=np.uint8), np.zeros(nb), np.zeros(nb), np.zeros(nb),
-                           np.full(nb, -1, dtype=np.int64), np.zeros((2 * nb, 6)),
-                           bptr, bidx, bside, bslot)
-        self.bond_material = bm
-        # walls
-        rod_k = np.zeros(n)
-        rod_bonded = np.zeros(n, dtype=np.uint8)
-        rod_tagged = np.zeros(n, dtype=np.uint8)
-        ball_k = np.zeros(n)
-        self.rod = rod
-        if rod is not None:
-            rod_k = rod.stiffness * np.pi * r
-            if rod.esys_rebond:
-                rod_tagged = (np.ones(n, bool) if rod.tagged is None else
-                              np.asarray(rod.tagged, bool)).astype(np.uint8)
-                pick_rod_bonded(x, np.arange(n), rod_tagged, rod.bond_distance, rod_bonded)
-            else:
-                rod_bonded = (x[:, 1] < rod.bond_distance).astype(np.uint8)
-        self.ball = ball
-        ballstate = np.zeros(N_BALL)
-        mode = BALL_NONE
-        if ball is not None:
-            ball_k = ball.stiffness * np.pi * r
-            mode = {"kinematic": BALL_KINEMATIC, "dynamic": BALL_DYNAMIC}[ball.mode]
-            ballstate[B_X], ballstate[B_Y], ballstate[B_Z] = ball.centre
-            ballstate[B_VY] = -ball.speed if mode == BALL_DYNAMIC else 0.0
-        top_bonded = np.zeros(n, dtype=np.uint8)
-        wall_v = np.zeros(2)
-        self.platens = platens
-        if platens is not None:
-            if rod is not None:
-                raise ValueError("give either rod or platens")
-            rod_k = platens.stiffness * np.pi * r
-            lo, hi = float(x[:, 1].min()), float(x[:, 1].max())
-            rod_bonded = (x[:, 1] < lo + platens.band).astype(np.uint8)
-            top_bonded = ((x[:, 1] > hi - platens.band) & (rod_bonded == 0)).astype(np.uint8)
-            sign = {"compression": 1.0, "tension": -1.0}[platens.mode]
-            wall_v[:] = (0.5 * sign * platens.speed, -0.5 * sign * platens.speed)
-        self.walls = Walls(rod_k, rod_bonded, rod_tagged, ball_k, top_bonded, np.zeros(2),
-                           wall_v)
-        self.ball_state = ballstate
+        self.bonds, self.bond_material = make_bonds(P, bonds, bond_material, self.materials,
+                                                    rotated=orientations is not None)
+        self.rod, self.ball, self.platens = rod, ball, platens
+        self.walls, self.ball_state, mode = make_walls(x, r, rod, ball, platens)
         rmin, rmax = (float(r.min()), float(r.max())) if n else (1.0, 1.0)
         if dt is None:
             if density is None:
@@ -229,34 +280,11 @@ class Simulation:
             dt = time_step(density, rmin, rmax, self.materials[0].youngs_modulus, dt_factor)
         self.dt = float(dt)
         self.skin = 0.2 * rmin if skin is None else float(skin)
-        prm = np.zeros(N_PRM)
-        prm[P_DT] = self.dt
-        prm[P_GY] = -gravity
-        prm[P_SKIN] = self.skin
-        prm[P_RMAX] = rmax
-        prm[P_CY] = cm.youngs_modulus
-        prm[P_CNU] = cm.poisson_ratio
-        prm[P_MU_S] = cm.friction
-        prm[P_MU_D] = cm.friction if cm.friction_dynamic is None else cm.friction_dynamic
-        prm[P_KE_LIMIT] = ke_limit
-        if ball is not None:
-            prm[P_BALL_R] = ball.radius
-            prm[P_BALL_M] = ball.mass
-            prm[P_BALL_V0] = ball.speed
-            prm[P_BALL_RAMP] = ball.ramp_steps
-        if rod is not None:
-            prm[P_ROD_BAND] = rod.bond_distance
-        if platens is not None:
-            prm[P_WALL_RAMP] = platens.ramp_steps
-        iprm = np.zeros(N_IPRM, dtype=np.int64)
-        iprm[I_BALL_MODE] = mode
-        iprm[I_ROD_CONTACT] = int(rod is not None and rod.contact)
-        iprm[I_ROD_REBOND] = int(rod is not None and rod.esys_rebond)
-        iprm[I_CONTACTS] = int(bool(contacts))
         if contact_after_break not in ("immediate", "rebuild"):
             raise ValueError("contact_after_break must be 'immediate' or 'rebuild'")
-        iprm[I_CONTACT_DELAY] = int(contact_after_break == "rebuild")
-        self.prm, self.iprm = prm, iprm
+        self.prm, self.iprm = make_parameters(self.dt, gravity, self.skin, rmax, cm, ke_limit,
+                                              rod, ball, platens, mode, contacts,
+                                              contact_after_break)
         self.istate = np.zeros(N_ISTATE, dtype=np.int64)
         self.istate[IS_REBUILD] = 1
         e = np.zeros(0, dtype=np.int64)
