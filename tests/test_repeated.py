@@ -9,7 +9,8 @@ from silcsim.errors import ConfigError
 from silcsim.experiments import run_job
 
 DEMO = "configs/demo.yaml"
-BASE = ["ball.mode=dynamic", "ball.drop_height=25 mm", "output.snapshot_times=[]"]
+BASE = ["ball.mode=dynamic", "ball.drop_height=25 mm", "output.snapshot_times=[]",
+        "specimen.resolution=0.17"]          # 240 spheres: coarse, quick
 
 
 def cfg_with(*sets):

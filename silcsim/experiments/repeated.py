@@ -230,7 +230,7 @@ def run_repeated(cfg: dict, out_dir, *, progress=None, resume=False,
                  checkpoint_every=None) -> dict:
     """Run ball.impacts impacts on one specimen; writes impacts.parquet beside the SILC
     outputs of the final state (fragments, sieve, summary)."""
-    from ..analysis.breakage import fit_tavares_king, kwh_per_t
+    from ..analysis.breakage import fit_tavares_king
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -290,7 +290,7 @@ def run_repeated(cfg: dict, out_dir, *, progress=None, resume=False,
     last = imp.iloc[-1]
     broke = bool(last["broken"])
     done = imp[~imp["broken"]]
-    ek = float(kwh_per_t(0.5 * b["mass"] * v0 * v0, mass)) * 3600.0   # J/kg
+    ek = 0.5 * b["mass"] * v0 * v0 / mass          # mJ/g = J/kg
     extra = {
         "n_impacts": int(len(imp)),
         "impacts_to_fracture": int(last["impact"]) if broke else np.nan,
@@ -304,9 +304,8 @@ def run_repeated(cfg: dict, out_dir, *, progress=None, resume=False,
         "first_impact_peak_force_N": float(imp["peak_rod_force_N"].iloc[0]),
         "first_impact_stiffness_N_per_mm": float(imp["stiffness_N_per_mm"].iloc[0]),
     }
-    # Tavares & King: gamma and the initial fracture energy from the stiffness damages
-    # of the impacts that did not break it (needs the fracture energy, which a
-    # non-breaking run does not measure: Em0 from the impact that broke it is a bound)
+    # Tavares & King: gamma and the initial fracture energy Em0 from the stiffness
+    # damages of the impacts that did not break the specimen
     dmg = imp["stiffness_damage"].to_numpy()[:len(done)]
     dmg = dmg[np.isfinite(dmg)]
     fit = fit_tavares_king(ek, dmg) if len(dmg) >= 2 else {}
