@@ -157,6 +157,12 @@ def test_energy_campaign_stats_carry_the_jk_fit_of_its_runs(tmp_path):
     assert row["jk_n"] == len(st.done) == 12
     for k, v in (("jk_A_pct", JK_A), ("jk_b_t_per_kWh", JK_B), ("jk_Ab", JK_A * JK_B)):
         assert abs(row[k] - v) < 4 * row[k + "_se"], (k, row[k], row[k + "_se"])
+    # the report's table shows that one fit, with its standard errors
+    from silcsim.report.report import breakage_table
+
+    tab = breakage_table(st)
+    assert len(tab) == 1 and tab["points"].iloc[0] == 12
+    assert tab["model"].iloc[0].startswith("JK") and " ± " in tab["p3"].iloc[0]
 
 
 def test_size_campaign_stats_carry_the_e50_size_fit(tmp_path):

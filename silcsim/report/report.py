@@ -171,6 +171,34 @@ def _text(v) -> str:
     return str(v)
 
 
+def breakage_table(study: Study) -> pd.DataFrame:
+    """The campaign's breakage parameters (docs/breakage.md) in display form: one row per
+    distinct fit in stats.parquet (JK A, b, A·b per size class; Tavares Einf, d0, phi),
+    each value ± its standard error. Empty when the campaign has none."""
+    st = study.stats
+    fits = [("JK t10 = A (1 - exp(-b Ecs))", "jk_n", [("A (%)", "jk_A_pct"),
+                                                     ("b (t/kWh)", "jk_b_t_per_kWh"),
+                                                     ("A·b", "jk_Ab")]),
+            ("Tavares E50(d) = Einf (1 + (d0/d)^phi)", "tavares_n_sizes",
+             [("Einf (J/kg)", "tavares_Einf_J_per_kg"), ("d0 (mm)", "tavares_d0_mm"),
+              ("phi", "tavares_phi")])]
+    rows = []
+    for name, ncol, params in fits:
+        cols = [c for _, c in params]
+        if cols[0] not in st or not np.isfinite(st[cols[0]].astype(float)).any():
+            continue
+        for _, r in st.drop_duplicates(subset=cols).iterrows():
+            if not np.isfinite(float(r[cols[0]])):
+                continue
+            row = {"model": name, "points": int(r[ncol])}
+            for i, (head, c) in enumerate(params):
+                se = r.get(f"{c}_se", np.nan)
+                row[f"p{i + 1}"] = f"{head} = {_g(r[c], 3)}" + (
+                    f" ± {_g(se, 2)}" if np.isfinite(se) else "")
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def _html_table(df: pd.DataFrame, left=()) -> str:
     if df is None or df.empty:
         return "<p class='muted'>(none)</p>"
@@ -230,6 +258,13 @@ def _html(study: Study, figures, skipped, fmt: str, repro=None) -> str:
         if len(study.stats) > len(tab):
             parts.append(f"<p class='muted'>First {len(tab)} of {len(study.stats)} sweep points "
                          f"shown; stats.csv has them all.</p>")
+        brk = breakage_table(study)
+        if not brk.empty:
+            parts.append("<h2>Breakage parameters</h2>")
+            parts.append("<p class='muted'>Fits over the campaign's runs (docs/breakage.md), "
+                         "± one standard error; columns jk_* and tavares_* of stats.csv."
+                         "</p>")
+            parts.append(_html_table(brk, left=("model", "p1", "p2", "p3")))
         if repro is not None and not repro.empty:
             parts.append("<h2>Reproduction of the thesis's numbers</h2>")
             parts.append(f"<p class='muted'>{e(REPRO_TEXT)} All columns: "
@@ -321,6 +356,11 @@ def _markdown(study: Study, figures, skipped, repro=None) -> str:
                 "Measures: mean ± sample SD over the finished specimens; E50 and σ: log-normal fit "
                 "(Eq. 4.5) of the specific fracture energy. All statistics: "
                 "[stats.csv](stats.csv).", "", _md_table(tab)]
+        brk = breakage_table(study)
+        if not brk.empty:
+            out += ["## Breakage parameters", "", "Fits over the campaign's runs "
+                    "(docs/breakage.md), ± one standard error; columns jk_* and tavares_* "
+                    "of [stats.csv](stats.csv).", "", _md_table(brk)]
         if repro is not None and not repro.empty:
             out += ["## Reproduction of the thesis's numbers", "", REPRO_TEXT + " All "
                     "columns: [reproduction.csv](reproduction.csv).", "",

@@ -92,7 +92,7 @@ def fig_jk(study: Study, w: _Writer):
     ax.set_ylim(bottom=0)
     _legend(ax, len(classes))
     _title(fig, "t10 against specific input energy, with the JK fit")
-    w.add(fig, pd.DataFrame(rows), "breakage_t10_vs_energy", "-",
+    w.add(fig, pd.DataFrame(rows), "breakage_t10_vs_energy", "",
           "t10 against specific input energy (JK drop-weight model)",
           "Every specimen's t10 (hollow: its sieve is finer than the largest sphere, so t10 "
           "is not resolved) against the ball's kinetic energy per specimen mass, and the "
@@ -156,7 +156,7 @@ def fig_tavares(study: Study, w: _Writer):
     a2.set_ylabel("breakage probability P(E)")
     _legend(a2, len(per))
     _title(fig, "Tavares's breakage model: E50 against size, breakage probability")
-    w.add(fig, pd.DataFrame(rows), "breakage_e50_vs_size", "-",
+    w.add(fig, pd.DataFrame(rows), "breakage_e50_vs_size", "",
           "Median specific fracture energy against size; breakage probability",
           "Left: per size, the median E50 of the log-normal fit of the specific fracture "
           "energies (± SE) and the fit E50(d) = Einf (1 + (d0/d)^phi). Right: per size, "
@@ -200,7 +200,7 @@ def fig_liberation(study: Study, w: _Writer):
         ax.set_ylabel(lab)
         _legend(ax, len(groups))
     _title(fig, "Liberation spectrum")
-    w.add(fig, lib, "breakage_liberation_spectrum", "-",
+    w.add(fig, lib, "breakage_liberation_spectrum", "",
           "Liberation spectrum per sweep point",
           "Left: the mass share of the fragments in each class of weak-phase content "
           "(0: strong phase liberated, 100: weak phase liberated). Right: where the weak "
