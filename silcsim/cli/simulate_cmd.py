@@ -14,6 +14,10 @@ _HEADLINE = [("fracture_force_N", "fracture force", "N"),
              ("fracture_energy_mJ", "fracture energy", "mJ"),
              ("broken_bonds_end_pct", "broken bonds (end)", "%"),
              ("n_fragments", "fragments", ""),
+             ("specific_input_energy_kWh_per_t", "Ecs", "kWh/t"),
+             ("t10_pct", "t10", "%"),
+             ("n_impacts", "impacts", ""),
+             ("impacts_to_fracture", "impacts to fracture", ""),
              ("wall_time_s", "wall time", "s")]
 
 
@@ -73,6 +77,13 @@ def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, a
     click.echo(f"results in {out}")
     for key, label, unit in _HEADLINE:
         v = row.get(key)
+        if key == "t10_pct" and v is not None and not row.get("t10_resolved", True):
+            unit += " (not resolved: sieve finer than the spheres)"
+        if key.startswith("specific_input") and str(row.get("input_energy_source", "")
+                                                    ).startswith("work"):
+            unit += " (work of the prescribed ball)"
+        if key == "impacts_to_fracture" and "n_impacts" in row and v != v:   # NaN
+            v = "none"
         if isinstance(v, float):
             click.echo(f"  {label:20s} {v:12.4g} {unit}")
         elif v is not None:
