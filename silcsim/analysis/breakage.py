@@ -181,9 +181,7 @@ def tk_damage_increment(Ek, Em_prev, gamma):
     return float(brentq(f, 0.0, 1.0, xtol=1e-15, rtol=1e-14))
 
 
-def tk_damage_sequence(Ek, Em0, gamma, n_impacts: int) -> pd.DataFrame:
-    """The model's impacts: per impact n, the damage D_n, the fracture energy left
-    Em_n = Em_{n-1} (1 - D_n), and whether the particle breaks (Ek >= Em_{n-1})."""
+def _tk_rows(Ek, Em0, gamma, n_impacts: int) -> list:
     rows, Em = [], float(Em0)
     for n in range(1, int(n_impacts) + 1):
         broke = Ek >= Em
@@ -193,7 +191,20 @@ def tk_damage_sequence(Ek, Em0, gamma, n_impacts: int) -> pd.DataFrame:
         if broke:
             break
         Em = Em_new
-    return pd.DataFrame(rows, columns=["impact", "damage", "fracture_energy_left", "broken"])
+    return rows
+
+
+def tk_damage_sequence(Ek, Em0, gamma, n_impacts: int) -> pd.DataFrame:
+    """The model's impacts: per impact n, the damage D_n, the fracture energy left
+    Em_n = Em_{n-1} (1 - D_n), and whether the particle breaks (Ek >= Em_{n-1})."""
+    return pd.DataFrame(_tk_rows(Ek, Em0, gamma, n_impacts),
+                        columns=["impact", "damage", "fracture_energy_left", "broken"])
+
+
+def _tk_damages(Ek, Em0, gamma, n: int) -> np.ndarray:
+    """The model's damages of n impacts (1 from the one that breaks it on), for the fits."""
+    d = np.array([row[1] for row in _tk_rows(Ek, Em0, gamma, n)])
+    return np.pad(d, (0, n - len(d)), constant_values=1.0)
 
 
 def stiffness_damage(stiffness) -> np.ndarray:
@@ -221,9 +232,7 @@ def fit_tk_gamma(Ek, Em0, damage) -> dict:
         return nan
 
     def model(g):
-        seq = tk_damage_sequence(Ek, Em0, g, len(Dm))
-        d = seq["damage"].to_numpy()
-        return np.pad(d, (0, len(Dm) - len(d)), constant_values=1.0)
+        return _tk_damages(Ek, Em0, g, len(Dm))
 
     def sse(g):
         return float(np.sum((model(g) - Dm) ** 2))
@@ -269,10 +278,7 @@ def fit_tavares_king(Ek, damage, Em0=None) -> dict:
 
     def model(p):          # p = (ln(Em0 / Ek - 1), ln gamma), kept in a sane box
         p = np.clip(p, [-12.0, -5.0], [12.0, 4.0])
-        em0 = Ek * (1.0 + math.exp(p[0]))
-        seq = tk_damage_sequence(Ek, em0, math.exp(p[1]), len(Dm))
-        d = seq["damage"].to_numpy()
-        return np.pad(d, (0, len(Dm) - len(d)), constant_values=1.0)
+        return _tk_damages(Ek, Ek * (1.0 + math.exp(p[0])), math.exp(p[1]), len(Dm))
 
     best = None
     for u in np.linspace(-3.0, 4.0, 15):          # Em0 / Ek from 1.05 to 56

@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from ..analysis import fragments as fragment_table
-from ..analysis import load_collapsed, lowpass, silc_measures
+from ..analysis import silc_measures
 from ..analysis.fragments import fragment_summary
 from ..config import config_hash
 from ..engine.state import B_FX, B_FY, B_FZ, B_VX, B_VY, B_VZ, B_X, B_Y, B_Z
@@ -46,9 +46,11 @@ from .driver import CheckpointOp, Operation, ProgressOp, StopRule, Trigger, driv
 from .silc import (
     CHECK_EVERY,
     FLIGHT_MARGIN_STEPS,
+    ball_out_of_contact,
     build_silc,
     first_contact_travel,
     impact_speed,
+    load_over,
     time_cap,
     write_results,
 )
@@ -77,11 +79,7 @@ def ball_left(sim, cfg: dict, start_step: int) -> bool:
     """The ball of this impact has touched the specimen, has not touched it for
     run.stop_quiet_time since, and either moves up (it rebounded) or is below the
     specimen's top (it glanced off and went past)."""
-    rec = sim.records()
-    k = sim.channels.index("ball_force_N")
-    f = rec[rec[:, 0] >= start_step, k]
-    n = max(1, int(math.ceil(cfg["run"]["stop_quiet_time"] / (sim.dt * sim.record_every))))
-    if not (len(f) >= n and bool(np.all(f[-n:] == 0.0)) and bool(np.any(f != 0.0))):
+    if not ball_out_of_contact(sim, cfg, start_step):
         return False
     P = sim.particles
     return sim.ball_velocity[1] > 0 or sim.ball_position[1] < float(np.max(P.x[:, 1] + P.r))
@@ -99,23 +97,11 @@ def largest_fragment_fraction_now(sim, spec) -> tuple[float, np.ndarray]:
 
 
 def broken_and_over(sim, spec, cfg: dict, start_step: int, broken_before: int) -> bool:
-    """This impact broke the specimen (largest fragment below analysis.
-    broken_mass_fraction of the mass), no bond has broken for run.stop_quiet_time, and
-    the filtered rod force of the impact has fallen below run.stop_force_fraction of its
-    peak."""
-    if sim.n_broken <= broken_before:
+    """This impact's load is over (silc.load_over on its records) and it broke the
+    specimen (largest fragment below analysis.broken_mass_fraction of the mass)."""
+    if not load_over(sim, cfg, start_step, broken_before):
         return False
-    run, a = cfg["run"], cfg["analysis"]
-    if (sim.step - int(sim.bonds.break_step.max())) * sim.dt < run["stop_quiet_time"]:
-        return False
-    rec = sim.records()
-    rod = rec[rec[:, 0] >= start_step, sim.channels.index("rod_force_N")]
-    if len(rod) < 16:
-        return False
-    f = lowpass(rod, sim.dt * sim.record_every, a["filter_cutoff"], a["filter_order"])
-    if not load_collapsed(f, run["stop_force_fraction"]):
-        return False
-    return largest_fragment_fraction_now(sim, spec)[0] < a["broken_mass_fraction"]
+    return largest_fragment_fraction_now(sim, spec)[0] < cfg["analysis"]["broken_mass_fraction"]
 
 
 def sweep_debris(sim, spec, cfg: dict) -> float:

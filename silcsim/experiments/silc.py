@@ -177,34 +177,48 @@ def _end_step(cfg, info):
     return end
 
 
-def filtered_rod_force(sim: Simulation, cfg: dict) -> np.ndarray:
-    """The rod force recorded so far through the analysis filter (the same filter that
-    defines the fracture force)."""
-    a = cfg["analysis"]
-    return lowpass(sim.channel("rod_force_N"), sim.dt * sim.record_every, a["filter_cutoff"],
-                   a["filter_order"])
+def _records_since(sim: Simulation, start_step: int | None) -> np.ndarray:
+    rec = sim.records()
+    return rec if start_step is None else rec[rec[:, 0] >= start_step]
+
+
+def load_over(sim: Simulation, cfg: dict, start_step: int | None = None,
+              broken_before: int = 0) -> bool:
+    """The fracture is over (the `fractured` criterion of the measures): bonds have broken
+    (more than `broken_before`), none for run.stop_quiet_time, and the filtered rod force
+    recorded since `start_step` (all of it: None) has fallen below
+    run.stop_force_fraction of its peak."""
+    run, a = cfg["run"], cfg["analysis"]
+    if sim.n_broken <= broken_before:
+        return False
+    if (sim.step - int(sim.bonds.break_step.max())) * sim.dt < run["stop_quiet_time"]:
+        return False
+    rec = _records_since(sim, start_step)
+    if len(rec) < 16:
+        return False
+    rod = lowpass(rec[:, sim.channels.index("rod_force_N")], sim.dt * sim.record_every,
+                  a["filter_cutoff"], a["filter_order"])
+    return load_collapsed(rod, run["stop_force_fraction"])
+
+
+def ball_out_of_contact(sim: Simulation, cfg: dict, start_step: int | None = None) -> bool:
+    """The ball has touched the specimen since `start_step` and has not touched it for
+    run.stop_quiet_time."""
+    f = _records_since(sim, start_step)[:, sim.channels.index("ball_force_N")]
+    n = max(1, int(math.ceil(cfg["run"]["stop_quiet_time"] / (sim.dt * sim.record_every))))
+    return len(f) >= n and bool(np.all(f[-n:] == 0.0)) and bool(np.any(f != 0.0))
 
 
 def fracture_over(sim: Simulation, cfg: dict, info: dict) -> bool:
-    """Adaptive stop: the specimen has fractured (the filtered rod force fell below
-    run.stop_force_fraction of its peak, the `fractured` criterion of the measures) and
-    no bond has broken for run.stop_quiet_time."""
-    run = cfg["run"]
-    if sim.n_broken == 0:
-        return False
-    quiet = (sim.step - int(sim.bonds.break_step.max())) * sim.dt
-    if quiet < run["stop_quiet_time"] or len(sim.records()) < 16:
-        return False
-    return load_collapsed(filtered_rod_force(sim, cfg), run["stop_force_fraction"])
+    """Adaptive stop: the specimen has fractured and no bond has broken for a while."""
+    return load_over(sim, cfg)
 
 
 def ball_rebounded(sim: Simulation, cfg: dict, info: dict) -> bool:
     """Dynamic ball: it moves up and has not touched the specimen for stop_quiet_time."""
     if cfg["ball"]["mode"] != "dynamic" or sim.ball_velocity[1] <= 0:
         return False
-    f = sim.channel("ball_force_N")
-    n = max(1, int(math.ceil(cfg["run"]["stop_quiet_time"] / (sim.dt * sim.record_every))))
-    return len(f) >= n and bool(np.all(f[-n:] == 0.0)) and bool(np.any(f != 0.0))
+    return ball_out_of_contact(sim, cfg)
 
 
 def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool = False,
@@ -310,7 +324,7 @@ def _write_snapshot(sim, spec, out, info, vtk: bool):
                           "spheres": counts})
 
 
-def input_energy(sim, cfg: dict, meas: dict) -> tuple[float, str]:
+def input_energy(cfg: dict, meas: dict) -> tuple[float, str]:
     """The energy the test puts in, as a drop-weight test counts it: a dynamic ball's
     kinetic energy at impact (1/2 m v0^2); a kinematic ball has no energy of its own
     (its motion is prescribed), so the work it did on the specimen."""
@@ -320,7 +334,7 @@ def input_energy(sim, cfg: dict, meas: dict) -> tuple[float, str]:
     return float(meas.get("ball_work_mJ", np.nan)), "work of the prescribed ball"
 
 
-def breakage_measures(sim, spec, cfg, frag, labels, meas, mass) -> dict:
+def breakage_measures(spec, cfg, frag, labels, meas, mass) -> dict:
     """The comminution columns of the summary (analysis.breakage): the t-family against
     the intact specimen's equivalent diameter (the size measure of the fragments), the
     specific input and fracture energies in kWh/t, and for two-phase specimens each
@@ -335,7 +349,7 @@ def breakage_measures(sim, spec, cfg, frag, labels, meas, mass) -> dict:
 
     d0 = float(equivalent_diameter(np.sum(4.0 / 3.0 * np.pi * spec.radii**3)))
     row = t_family(frag, d0, 2.0 * spec.r_max)
-    e_in, source = input_energy(sim, cfg, meas)
+    e_in, source = input_energy(cfg, meas)
     row.update(input_energy_mJ=e_in, input_energy_source=source,
                specific_input_energy_kWh_per_t=float(kwh_per_t(e_in, mass)),
                specific_fracture_energy_kWh_per_t=float(kwh_per_t(
@@ -380,7 +394,7 @@ def write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason,
     fsum = fragment_summary(frag, a["major_fragment_fraction"])
     sieve = sieve_distribution(frag["equivalent_diameter_mm"].to_numpy(),
                                frag["mass_g"].to_numpy())
-    breakage = breakage_measures(sim, spec, cfg, frag, labels, meas, mass)
+    breakage = breakage_measures(spec, cfg, frag, labels, meas, mass)
     r = spec.radii
     broken = ~alive
     fsa = float(spec.meta.get("fsa_mm2", 0.0) or 0.0)

@@ -99,6 +99,7 @@ class GaugeSampler(Operation):
                 np.hypot(x[self.ring, 0], x[self.ring, 2]).mean())
 
     def start(self, sim):
+        self.ch = {name: i for i, name in enumerate(sim.channels)}
         if self.pending is None and sim.step % SAMPLE_EVERY == 0:
             self.pending = self._read(sim)
 
@@ -106,11 +107,12 @@ class GaugeSampler(Operation):
         if self.pending is not None:
             k, gauge, ring_r = self.pending
             rec = sim.records()
-            ch = {name: i for i, name in enumerate(sim.channels)}
-            rec = rec[rec[:, ch["step"]] == k]
-            if len(rec) != 1:
-                raise RuntimeError(f"no record of step {k} for its gauge readings")
-            rec = rec[0]
+            ch = self.ch
+            if rec[-1, ch["step"]] != k:       # a chunk ended between samples: look it up
+                rec = rec[rec[:, ch["step"]] == k]
+                if len(rec) != 1:
+                    raise RuntimeError(f"no record of step {k} for its gauge readings")
+            rec = rec[-1]
             fb, ft = rec[ch["bottom_force_N"]], rec[ch["top_force_N"]]
             self.rows.append((k, k * self.dt, (gauge - self.gauge0) / self.gauge0,
                               (ring_r - self.ring_r0) / self.ring_r0,

@@ -685,6 +685,14 @@ def _classes(done: pd.DataFrame, columns: list):
         yield (key if isinstance(key, tuple) else (key,)), grp
 
 
+def _with_class_fits(stats: pd.DataFrame, class_cols: list, fits: dict, cols: list):
+    """`stats` with the columns `cols` of each row's class fit (fits: class key -> values;
+    NaN for a class without one)."""
+    keys = stats[class_cols].itertuples(index=False) if class_cols else [()] * len(stats)
+    rows = [fits.get(tuple(k), [np.nan] * len(cols)) for k in keys]
+    return pd.concat([stats, pd.DataFrame(rows, columns=cols, index=stats.index)], axis=1)
+
+
 def tavares_sizes(done: pd.DataFrame, size_cols: list) -> pd.DataFrame:
     """Per specimen size (the runs of each value of the size keys, whatever the impact
     energy): the size d (mean equivalent diameter of the intact specimens) and the
@@ -740,10 +748,7 @@ def add_breakage_fits(stats: pd.DataFrame, done: pd.DataFrame, group_columns) ->
                 else np.nan
             fits[key] = [f["A"], f["A_se"], f["b"], f["b_se"], f["Ab"], f["Ab_se"], f["n"],
                          f["rms_residual_pct"], res]
-        rows = [fits.get(tuple(r) if size_class else (), [np.nan] * len(cols))
-                for r in out[size_class].itertuples(index=False)] if size_class else \
-            [fits[()]] * len(out)
-        out = pd.concat([out, pd.DataFrame(rows, columns=cols, index=out.index)], axis=1)
+        out = _with_class_fits(out, size_class, fits, cols)
     shape_class = [c for c in size_class if not _is_key(c, SIZE_KEYS)]
     size_cols = [c for c in size_class if _is_key(c, SIZE_KEYS)]
     if size_cols and {"initial_size_mm", ENERGY_MEASURE} <= set(done.columns):
@@ -756,10 +761,7 @@ def add_breakage_fits(stats: pd.DataFrame, done: pd.DataFrame, group_columns) ->
                              per_size["E50_J_per_kg_se"])
             fits[key] = [f["Einf"], f["Einf_se"], f["d0_mm"], f["d0_mm_se"], f["phi"],
                          f["phi_se"], f["n"]]
-        rows = [fits.get(tuple(r), [np.nan] * len(cols))
-                for r in out[shape_class].itertuples(index=False)] if shape_class else \
-            [fits[()]] * len(out)
-        out = pd.concat([out, pd.DataFrame(rows, columns=cols, index=out.index)], axis=1)
+        out = _with_class_fits(out, shape_class, fits, cols)
     return out
 
 
@@ -841,7 +843,7 @@ def liberation_by_group(study: Study) -> pd.DataFrame:
     group, as a percentage of their total mass). Empty when no run has one."""
     from ..layout import LIBERATION
 
-    done = study.done if hasattr(study, "done") else study.results
+    done = study.done
     keys = [c for c in study.group_columns if c in done.columns]
     parts = []
     for _, row in done.iterrows():
