@@ -184,11 +184,11 @@ def model(a) -> dict:
     own = sim._owner
     ep = np.zeros((len(B.i) // BOND_LANES + 1, 2))
     t_b = _timed(bond_forces, sim._bond_ids, P.x, P.q, B.i, B.j, B.D, B.const, B.alive,
-                 B.slot, B.load, B.crit, B.energy, B.bend, True, own, 0, ep)
+                 B.load, B.crit, B.energy, B.bend, True, own, 0, ep)
     T = C.T.copy()
     cp = np.zeros((len(C.i) // PAIR_CHUNK + 1, 2))
     t_c = _timed(contact_forces, P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive, False, T, Y,
-                 0.25, 0.6, 0.6, sim.dt, C.slot, C.load, C.live.copy(), C.energy, own, 0, cp)
+                 0.25, 0.6, 0.6, sim.dt, C.load, C.live.copy(), C.energy, own, 0, cp)
     saved = [arr.copy() for arr in (P.x, P.v, P.q, P.w)]
     nch = n // PARTICLE_CHUNK + 1
     t_p = _timed(integrate_particles, sim._part_ids, P, B, C, W, sim.ball_state.copy(),

@@ -198,24 +198,21 @@ def bond_strain_energy(fn, fs, mt, mb, kr, ks, kb, kt):
 
 
 @njit(cache=True, inline="always")
-def _store_bond(b, slot, load, F, M1, M2):
-    """+F and M1 into particle 1's slot, -F and M2 into particle 2's (CSR positions)."""
-    s1 = slot[b, 0]
-    s2 = slot[b, 1]
+def _store_bond(b, load, F, M1, M2):
+    """The bond's row of loads: F (on particle 1; -F on 2), M1, M2."""
     for k in range(3):
-        load[s1, k] = F[k]
-        load[s1, 3 + k] = M1[k]
-        load[s2, k] = -F[k]
-        load[s2, 3 + k] = M2[k]
+        load[b, k] = F[k]
+        load[b, 3 + k] = M1[k]
+        load[b, 6 + k] = M2[k]
 
 
 @njit(cache=True)
-def bond_step(b, x, q, bi, bj, bD, bconst, alive, slot, load, crit, benergy, bbend):
+def bond_step(b, x, q, bi, bj, bD, bconst, alive, load, crit, benergy, bbend):
     """Forces, moments, criterion and energies of bond b by the exact scalar formula
     (zeros if it is broken): the path of broken bonds and of large angles."""
     if not alive[b]:
         z = (0.0, 0.0, 0.0)
-        _store_bond(b, slot, load, z, z, z)
+        _store_bond(b, load, z, z, z)
         crit[b] = 0.0
         benergy[b] = 0.0
         bbend[b] = 0.0
@@ -228,7 +225,7 @@ def bond_step(b, x, q, bi, bj, bD, bconst, alive, slot, load, crit, benergy, bbe
         (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), (q[j, 0], q[j, 1], q[j, 2], q[j, 3]),
         (bD[b, 0], bD[b, 1], bD[b, 2]), c[KR], c[KS], c[KB], c[KT], c[L0],
         c[LEVER1], c[LEVER2])
-    _store_bond(b, slot, load, F, M1, M2)
+    _store_bond(b, load, F, M1, M2)
     crit[b] = bond_failure_criterion(fn, fs, mt, mb, c[FN_MAX], c[FS_MAX], c[MB_MAX],
                                      c[MT_MAX])
     benergy[b] = bond_strain_energy(fn, fs, mt, mb, c[KR], c[KS], c[KB], c[KT])
@@ -364,10 +361,10 @@ _N_OUT = 13
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def bond_forces(ids, x, q, bi, bj, bD, bconst, alive, slot, load, crit, benergy, bbend,
+def bond_forces(ids, x, q, bi, bj, bD, bconst, alive, load, crit, benergy, bbend,
                 record, owner, me, epart):
-    """Forces, moments and failure criteria of the bonds `ids` (SPEC 3.2), into the
-    particles' CSR slots (race-free, gathered per particle in a fixed order).
+    """Forces, moments and failure criteria of the bonds `ids` (SPEC 3.2), into their rows
+    of `load` (race-free, gathered per particle in a fixed order).
 
     Blocks of BOND_LANES bonds: gather their inputs into contiguous lanes, evaluate all
     lanes branch-free (vectorised), recompute the few large-angle or broken bonds with
@@ -414,16 +411,10 @@ def bond_forces(ids, x, q, bi, bj, bD, bconst, alive, slot, load, crit, benergy,
         for t in range(m):
             b = ids[lo + t]
             if o[O_SCALAR, t] != 0.0 or not alive[b]:
-                bond_step(b, x, q, bi, bj, bD, bconst, alive, slot, load, crit, benergy,
-                          bbend)
+                bond_step(b, x, q, bi, bj, bD, bconst, alive, load, crit, benergy, bbend)
             else:
-                s1 = slot[b, 0]
-                s2 = slot[b, 1]
-                for k in range(3):
-                    load[s1, k] = o[O_F0 + k, t]
-                    load[s1, 3 + k] = o[O_M10 + k, t]
-                    load[s2, k] = -o[O_F0 + k, t]
-                    load[s2, 3 + k] = o[O_M20 + k, t]
+                for k in range(9):
+                    load[b, k] = o[O_F0 + k, t]
                 crit[b] = o[O_CRIT, t]
                 if record:
                     benergy[b] = o[O_E, t]

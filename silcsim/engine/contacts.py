@@ -52,13 +52,13 @@ PAIR_CHUNK = 1024      # pairs per parallel chunk (fixed: deterministic energy s
 
 @njit(cache=True, parallel=True)
 def contact_forces(x, v, w, r, ci, cj, cbond, alive, delay, T, youngs, poisson, mu_s, mu_d,
-                   dt, slot, load, live, cenergy, owner, me, cpart):
+                   dt, load, live, cenergy, owner, me, cpart):
     """All candidate pairs; pairs with an intact bond are skipped, and with `delay` also
     pairs whose bond broke after the last neighbour build (as ESyS).
 
-    A touching pair writes +F1, M1 into its first particle's CSR slot and -F1, M2 into
-    the second's and marks both slots live; a pair that stops touching clears them (its
-    tangential spring resets). Per chunk of PAIR_CHUNK pairs, cpart = (energy, touching
+    A touching pair writes its row of loads (F1 on its first particle, -F1 on the second,
+    M1, M2) and is marked live; a pair that stops touching is cleared (its tangential
+    spring resets). Per chunk of PAIR_CHUNK pairs, cpart = (energy, touching
     count) over pairs whose first particle has owner `me`."""
     k = len(ci)
     nch = (k + PAIR_CHUNK - 1) // PAIR_CHUNK
@@ -67,8 +67,6 @@ def contact_forces(x, v, w, r, ci, cj, cbond, alive, delay, T, youngs, poisson, 
         nt = 0
         for p in range(c * PAIR_CHUNK, min(k, (c + 1) * PAIR_CHUNK)):
             b = cbond[p]
-            s1 = slot[p, 0]
-            s2 = slot[p, 1]
             if b < 0 or not (delay or alive[b]):
                 i = ci[p]
                 j = cj[p]
@@ -80,13 +78,11 @@ def contact_forces(x, v, w, r, ci, cj, cbond, alive, delay, T, youngs, poisson, 
                     dt)
                 if touching:
                     for q in range(3):
-                        load[s1, q] = F1[q]
-                        load[s1, 3 + q] = M1[q]
-                        load[s2, q] = -F1[q]
-                        load[s2, 3 + q] = M2[q]
+                        load[p, q] = F1[q]
+                        load[p, 3 + q] = M1[q]
+                        load[p, 6 + q] = M2[q]
                         T[p, q] = Tn[q]
-                    live[s1] = 1
-                    live[s2] = 1
+                    live[p] = 1
                     cenergy[p] = e
                     if owner[i] == me:
                         esum += e
@@ -94,9 +90,8 @@ def contact_forces(x, v, w, r, ci, cj, cbond, alive, delay, T, youngs, poisson, 
                 else:
                     for q in range(3):
                         T[p, q] = 0.0
-                    if live[s1]:
-                        live[s1] = 0
-                        live[s2] = 0
+                    if live[p]:
+                        live[p] = 0
                         cenergy[p] = 0.0
         cpart[c, 0] = esum
         cpart[c, 1] = nt

@@ -60,6 +60,7 @@ from .state import (
     I_ROD_REBOND,
     IS_NREBUILD,
     IS_REBUILD,
+    N_LOAD,
     P_RMAX,
     P_ROD_BAND,
     P_SKIN,
@@ -268,21 +269,14 @@ def _needed_ghosts(n, is_owned, owned, ci, cj, bptr, bidx, bside, bi, bj, alive)
     return np.nonzero(need)[0]
 
 
-def contact_list(n, ci, cj, bond, T, energy, load1, load2, live, x_build) -> Contacts:
-    """A contact list (sorted pairs) with its CSR, each pair's loads and live flag placed
-    in its new slots."""
+def contact_list(n, ci, cj, bond, T, energy, load, live, x_build) -> Contacts:
+    """A contact list (sorted pairs, with their loads and live flags) and its CSR."""
     c = np.ascontiguousarray
     ci, cj = c(ci, dtype=np.int64), c(cj, dtype=np.int64)
-    ptr, idx, side, slot = adjacency(n, ci, cj)
-    m = len(ci)
-    load = np.zeros((2 * m, 6))
-    lv = np.zeros(2 * m, dtype=np.uint8)
-    load[slot[:, 0]] = load1
-    load[slot[:, 1]] = load2
-    lv[slot[:, 0]] = live
-    lv[slot[:, 1]] = live
+    ptr, idx, side = adjacency(n, ci, cj)
     return Contacts(ci, cj, c(bond, dtype=np.int64), c(T, dtype=np.float64),
-                    load, lv, c(energy, dtype=np.float64), ptr, idx, side, slot, x_build)
+                    c(load, dtype=np.float64).reshape(-1, N_LOAD), c(live, dtype=np.uint8),
+                    c(energy, dtype=np.float64), ptr, idx, side, x_build)
 
 
 def _state_sends(P, ids, dest) -> dict:
@@ -370,9 +364,8 @@ class ParallelSimulation(Simulation):
         C = self.contacts
         if len(C.i):
             keep = np.nonzero(self.is_owned[C.i] | self.is_owned[C.j])[0]
-            s1, s2 = C.slot[keep, 0], C.slot[keep, 1]
             self.contacts = contact_list(n, C.i[keep], C.j[keep], C.bond[keep], C.T[keep],
-                                         C.energy[keep], C.load[s1], C.load[s2], C.live[s1],
+                                         C.energy[keep], C.load[keep], C.live[keep],
                                          C.x_build)
         self._sync_from = self.step
         self._set_lists()
@@ -658,27 +651,23 @@ class ParallelSimulation(Simulation):
         lb = self.lbonds
         ob = lb[self.owner[B.i[lb]] == self.rank]
         blk = np.concatenate([ob[:, None].astype(np.float64), B.crit[ob, None],
-                              B.energy[ob, None], B.bend[ob, None], B.load[B.slot[ob, 0]],
-                              B.load[B.slot[ob, 1]]], axis=1)
+                              B.energy[ob, None], B.bend[ob, None], B.load[ob]], axis=1)
         allb, _ = self._allgather_rows(blk)
         bid = allb[:, 0].astype(np.int64)
         B.crit[bid] = allb[:, 1]
         B.energy[bid] = allb[:, 2]
         B.bend[bid] = allb[:, 3]
-        B.load[B.slot[bid, 0]] = allb[:, 4:10]
-        B.load[B.slot[bid, 1]] = allb[:, 10:16]
+        B.load[bid] = allb[:, 4:4 + N_LOAD]
         op = np.nonzero(self.owner[C.i] == self.rank)[0]
-        s1, s2 = C.slot[op, 0], C.slot[op, 1]
         blk = np.concatenate([C.i[op, None].astype(np.float64), C.j[op, None].astype(np.float64),
                               C.bond[op, None].astype(np.float64), C.T[op], C.energy[op, None],
-                              C.live[s1, None].astype(np.float64), C.load[s1], C.load[s2]],
-                             axis=1)
+                              C.live[op, None].astype(np.float64), C.load[op]], axis=1)
         allc, _ = self._allgather_rows(blk)
         o = np.lexsort((allc[:, 1], allc[:, 0]))
         allc = allc[o]
         self.contacts = contact_list(len(P.r), allc[:, 0].astype(np.int64),
                                      allc[:, 1].astype(np.int64), allc[:, 2].astype(np.int64),
-                                     allc[:, 3:6], allc[:, 6], allc[:, 8:14], allc[:, 14:20],
+                                     allc[:, 3:6], allc[:, 6], allc[:, 8:8 + N_LOAD],
                                      allc[:, 7].astype(np.uint8), xb)
         self._distributed = False
 

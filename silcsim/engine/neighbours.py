@@ -198,8 +198,7 @@ def linked_insert(head, nxt, p, x0, x1, x2, lo, h, dims):
 @njit(cache=True)
 def adjacency(n, pi, pj):
     """CSR of pair/bond incidences per particle: ptr (n+1), idx (pair index), side
-    (0 = particle is the pair's first, 1 = second), per particle in ascending pair order;
-    slot (m, 2): the CSR positions of each pair's first and second particle."""
+    (0 = particle is the pair's first, 1 = second), per particle in ascending pair order."""
     m = len(pi)
     ptr = np.zeros(n + 1, dtype=np.int64)
     for p in range(m):
@@ -210,19 +209,16 @@ def adjacency(n, pi, pj):
     fill = ptr[:-1].copy()
     idx = np.empty(2 * m, dtype=np.int64)
     side = np.empty(2 * m, dtype=np.int8)
-    slot = np.empty((m, 2), dtype=np.int64)
     for p in range(m):
         a = pi[p]
         idx[fill[a]] = p
         side[fill[a]] = 0
-        slot[p, 0] = fill[a]
         fill[a] += 1
         b = pj[p]
         idx[fill[b]] = p
         side[fill[b]] = 1
-        slot[p, 1] = fill[b]
         fill[b] += 1
-    return ptr, idx, side, slot
+    return ptr, idx, side
 
 
 @njit(cache=True)

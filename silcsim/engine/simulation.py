@@ -30,10 +30,14 @@ from .state import (
     I_ROD_REBOND,
     IS_BROKEN,
     IS_REBUILD,
+    L_F,
+    L_M1,
+    L_M2,
     N_BALL,
     N_CH,
     N_IPRM,
     N_ISTATE,
+    N_LOAD,
     N_PRM,
     P_BALL_M,
     P_BALL_R,
@@ -163,11 +167,11 @@ def make_bonds(P: Particles, bonds, bond_material, materials, rotated: bool):
     C = np.array([mat[k].cohesion for k in bm]) if nb else np.zeros(0)
     ta = np.array([mat[k].tan_angle for k in bm]) if nb else np.zeros(0)
     const = bond_constants(D, r[bi], r[bj], Y, nu, C, ta) if nb else np.zeros((0, 11))
-    bptr, bidx, bside, bslot = adjacency(n, bi, bj)
+    bptr, bidx, bside = adjacency(n, bi, bj)
     B = Bonds(bi, bj, np.ascontiguousarray(D), np.ascontiguousarray(const),
               np.ones(nb, dtype=np.uint8), np.zeros(nb), np.zeros(nb), np.zeros(nb),
-              np.full(nb, -1, dtype=np.int64), np.zeros((2 * nb, 6)),
-              bptr, bidx, bside, bslot)
+              np.full(nb, -1, dtype=np.int64), np.zeros((nb, N_LOAD)),
+              bptr, bidx, bside)
     return B, bm
 
 
@@ -288,10 +292,10 @@ class Simulation:
         self.istate = np.zeros(N_ISTATE, dtype=np.int64)
         self.istate[IS_REBUILD] = 1
         e = np.zeros(0, dtype=np.int64)
-        self.contacts = Contacts(e, e, e, np.zeros((0, 3)), np.zeros((0, 6)),
+        self.contacts = Contacts(e, e, e, np.zeros((0, 3)), np.zeros((0, N_LOAD)),
                                  np.zeros(0, dtype=np.uint8), np.zeros(0),
                                  np.zeros(n + 1, dtype=np.int64), e, np.zeros(0, dtype=np.int8),
-                                 np.zeros((0, 2), dtype=np.int64), x.copy())
+                                 x.copy())
         self.step = 0
         self.record_every = int(record_every)
         self._rec_chunks: list[np.ndarray] = []
@@ -402,20 +406,17 @@ class Simulation:
     def bond_loads(self) -> tuple:
         """Per bond of the last step (world frame): the force on its particle i (M, 3)
         and the moments on i and j (M, 6); zeros for broken bonds."""
-        B = self.bonds
-        s1, s2 = B.slot[:, 0], B.slot[:, 1]
-        return B.load[s1, :3].copy(), np.concatenate([B.load[s1, 3:], B.load[s2, 3:]], axis=1)
+        L = self.bonds.load
+        return L[:, L_F:L_F + 3].copy(), L[:, L_M1:L_M2 + 3].copy()
 
     @property
     def contact_loads(self) -> tuple:
         """Per candidate pair of the last step: the force on its first particle (K, 3)
         and the moments on both (K, 6); zeros for pairs not touching."""
         C = self.contacts
-        s1, s2 = C.slot[:, 0], C.slot[:, 1]
-        on = (C.live[s1] != 0)[:, None]
-        F = np.where(on, C.load[s1, :3], 0.0)
-        M = np.where(on, np.concatenate([C.load[s1, 3:], C.load[s2, 3:]], axis=1), 0.0)
-        return F, M
+        on = (C.live != 0)[:, None]
+        return (np.where(on, C.load[:, L_F:L_F + 3], 0.0),
+                np.where(on, C.load[:, L_M1:L_M2 + 3], 0.0))
 
     @property
     def ball_position(self) -> np.ndarray:
@@ -490,9 +491,9 @@ class Simulation:
     def load_checkpoint(self, path) -> None:
         """Restore a state saved by save_checkpoint into this (same-sized) simulation."""
         with np.load(path) as z:
-            if "b_load" not in z.files:
+            if "b_load" not in z.files or z["b_load"].shape[1:] != (N_LOAD,):
                 raise SimulationError(
-                    f"{path}: checkpoint written by an older silcsim (no per-slot loads); "
+                    f"{path}: checkpoint written by an older silcsim (other load layout); "
                     f"rerun the simulation from the start")
 
             def grab(prefix, nt):

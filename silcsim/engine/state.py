@@ -28,11 +28,11 @@ class Bonds(NamedTuple):
     energy: np.ndarray     # (M,) stored energy of the last step (ESyS's field, SPEC 3.2)
     bend: np.ndarray       # (M,) mb^2/2kb: added to `energy` gives the work-consistent energy
     break_step: np.ndarray  # (M,) int64 step at which the bond was removed, -1 intact
-    load: np.ndarray       # (2M,6) force and moment (world) on each CSR slot's particle
-    ptr: np.ndarray        # CSR per particle: slots ptr[i]..ptr[i+1]-1 of particle i
-    idx: np.ndarray        # bond of each slot
+    load: np.ndarray       # (M,9) the bond's loads (world): force on i (-it on j),
+    #                        moment on i, moment on j; written in bond order
+    ptr: np.ndarray        # CSR per particle: entries ptr[i]..ptr[i+1]-1 of particle i
+    idx: np.ndarray        # bond of each entry
     side: np.ndarray       # 0: the particle is the bond's i, 1: its j
-    slot: np.ndarray       # (M,2) the slots of each bond's i and j
 
 
 class Contacts(NamedTuple):
@@ -40,13 +40,12 @@ class Contacts(NamedTuple):
     j: np.ndarray
     bond: np.ndarray    # (K,) bond joining the pair, intact at the last build, or -1
     T: np.ndarray       # (K,3) tangential spring (history)
-    load: np.ndarray    # (2K,6) force and moment on each CSR slot's particle (when live)
-    live: np.ndarray    # (2K,) uint8: the slot's pair is touching (its load is current)
+    load: np.ndarray    # (K,9) loads of a touching pair, as Bonds.load (when live)
+    live: np.ndarray    # (K,) uint8: the pair is touching (its load is current)
     energy: np.ndarray  # (K,) elastic energy of touching pairs, 0 otherwise
     ptr: np.ndarray     # CSR per particle (as Bonds)
     idx: np.ndarray
     side: np.ndarray
-    slot: np.ndarray    # (K,2)
     x_build: np.ndarray  # (N,3) positions at the last build
 
 
@@ -98,3 +97,6 @@ N_ISTATE = 3
 (R_IDX, R_ROD_F, R_ROD_E, R_BFX, R_BFY, R_BFZ, R_BALL_E, R_TOP_F) = range(8)
 RED_W = 9
 PARTICLE_CHUNK = 2048   # particles per parallel chunk (fixed: deterministic sums)
+# columns of Bonds.load / Contacts.load: force on i, moment on i, moment on j
+L_F, L_M1, L_M2 = 0, 3, 6
+N_LOAD = 9

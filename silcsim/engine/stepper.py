@@ -7,8 +7,8 @@ particles, bonds and pairs, with communication between them:
 1. `step_start`: move a kinematic ball / the platens by f(k) v0 dt; remove the bonds
    whose criterion exceeded 1 in the previous step. Then, when flagged, the neighbour
    rebuild (serial: `rebuild_contacts`; MPI: migration and halo first).
-2. `step_forces`: bonds, contacts (each pair's load into its particles' CSR slots),
-   then per particle: gather its slots (bonds, then contacts: a fixed order, so the
+2. `step_forces`: bonds, contacts (each pair's loads into its row), then per
+   particle: gather its rows through its CSR (bonds, then contacts: a fixed order, so the
    result does not depend on the thread count or the decomposition), rod, ball,
    gravity, integrate (semi-implicit Euler); fill the step's reduction block.
    (MPI: refresh the ghosts, all-gather the reduction blocks.)
@@ -54,6 +54,10 @@ from .state import (
     IS_BROKEN,
     IS_NREBUILD,
     IS_REBUILD,
+    L_F,
+    L_M1,
+    L_M2,
+    N_LOAD,
     P_BALL_M,
     P_BALL_R,
     P_BALL_RAMP,
@@ -210,10 +214,10 @@ def contacts_from_pairs(x, ci, cj, old_i, old_j, old_T, B):
     for p in range(len(cbond)):
         if cbond[p] >= 0 and not B.alive[cbond[p]]:
             cbond[p] = -1
-    ptr, idx, side, slot = adjacency(x.shape[0], ci, cj)
+    ptr, idx, side = adjacency(x.shape[0], ci, cj)
     k = len(ci)
-    return Contacts(ci, cj, cbond, T, np.zeros((2 * k, 6)), np.zeros(2 * k, dtype=np.uint8),
-                    np.zeros(k), ptr, idx, side, slot, x.copy())
+    return Contacts(ci, cj, cbond, T, np.zeros((k, N_LOAD)), np.zeros(k, dtype=np.uint8),
+                    np.zeros(k), ptr, idx, side, x.copy())
 
 
 @njit(cache=True)
@@ -233,32 +237,42 @@ def pick_rod_bonded(x, ids, tagged, band, bonded):
 
 # --- stage 2 -----------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def gather_slots(lo, hi, load, live, fx, fy, fz, mx, my, mz):
-    """Add the loads of CSR slots lo..hi-1 (only the live ones, unless live is None) to the
-    running sums, in slot order."""
+def gather_loads(lo, hi, idx, side, load, live, fx, fy, fz, mx, my, mz):
+    """Add the loads of CSR entries lo..hi-1 (only live pairs, unless live is None) to the
+    running sums, in entry order: +F and M1 where the particle is the pair's first,
+    -F and M2 where it is the second."""
     for s in range(lo, hi):
-        if live is None or live[s]:
-            fx += load[s, 0]
-            fy += load[s, 1]
-            fz += load[s, 2]
-            mx += load[s, 3]
-            my += load[s, 4]
-            mz += load[s, 5]
+        p = idx[s]
+        if live is None or live[p]:
+            if side[s] == 0:
+                fx += load[p, L_F]
+                fy += load[p, L_F + 1]
+                fz += load[p, L_F + 2]
+                mx += load[p, L_M1]
+                my += load[p, L_M1 + 1]
+                mz += load[p, L_M1 + 2]
+            else:
+                fx -= load[p, L_F]
+                fy -= load[p, L_F + 1]
+                fz -= load[p, L_F + 2]
+                mx += load[p, L_M2]
+                my += load[p, L_M2 + 1]
+                mz += load[p, L_M2 + 2]
     return fx, fy, fz, mx, my, mz
 
 
 @njit(cache=True, inline="always")
 def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
                   use_contacts, rod_contact, d_bottom, d_top):
-    """Gather the loads on particle i (its bond slots, then its live contact slots), add
+    """Gather the loads on particle i (its bonds, then its live contacts), add
     rod, ball and gravity, integrate (SPEC 3.1). Returns its wall and ball terms (rod
     force and energy, ball force and energy, top platen force) and its kinetic,
     rotational and gravity energies and squared displacement since the last build."""
-    fx, fy, fz, mx, my, mz = gather_slots(B.ptr[i], B.ptr[i + 1], B.load, None,
-                                          0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    fx, fy, fz, mx, my, mz = gather_loads(B.ptr[i], B.ptr[i + 1], B.idx, B.side, B.load,
+                                          None, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if use_contacts:
-        fx, fy, fz, mx, my, mz = gather_slots(C.ptr[i], C.ptr[i + 1], C.load, C.live,
-                                              fx, fy, fz, mx, my, mz)
+        fx, fy, fz, mx, my, mz = gather_loads(C.ptr[i], C.ptr[i + 1], C.idx, C.side, C.load,
+                                              C.live, fx, fy, fz, mx, my, mz)
     fr, er = rod_force(x[i, 1], P.x0[i, 1], P.r[i], W.rod_k[i], W.rod_bonded[i] != 0,
                        rod_contact, d_bottom)
     fy += fr
@@ -396,14 +410,14 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
     the bonds and pairs whose first particle has owner `me`)."""
     nbid = len(bond_ids)
     epart = np.zeros((max(1, (nbid + BOND_LANES - 1) // BOND_LANES), 2))
-    bond_forces(bond_ids, P.x, P.q, B.i, B.j, B.D, B.const, B.alive, B.slot, B.load,
+    bond_forces(bond_ids, P.x, P.q, B.i, B.j, B.D, B.const, B.alive, B.load,
                 B.crit, B.energy, B.bend, record, owner, me, epart)
     use_contacts = iprm[I_CONTACTS] != 0
     cpart = np.zeros((max(1, (len(C.i) + PAIR_CHUNK - 1) // PAIR_CHUNK), 2))
     if use_contacts:
         contact_forces(P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive,
                        iprm[I_CONTACT_DELAY] != 0, C.T, prm[P_CY], prm[P_CNU], prm[P_MU_S],
-                       prm[P_MU_D], prm[P_DT], C.slot, C.load, C.live, C.energy, owner, me,
+                       prm[P_MU_D], prm[P_DT], C.load, C.live, C.energy, owner, me,
                        cpart)
     n = len(part_ids)
     nch = (n + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
