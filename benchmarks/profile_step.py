@@ -56,7 +56,7 @@ def profile(sim, reps):
     x = P.x.copy()
 
     def bonds(record=False):
-        bond_forces(bids, P.x, P.q, B.i, B.j, B.D, B.const, B.alive, B.load,
+        bond_forces(bids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive, B.load,
                     B.crit, B.energy, B.bend, record, owner, 0, epart)
 
     def contacts():

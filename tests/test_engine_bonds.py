@@ -205,7 +205,7 @@ def test_simulation_step_applies_the_golden_bond_loads(name):
     check_vec(M2, case["M2"], st, f"{name} applied M2")
     # the stepper's own bond (D = (x1 + D) - x1 as stored, rounded) through the kernel
     Fk, M1k, M2k, *_ = kernel(case["x1"], case["x2"], case["q1"], case["q2"], sim.bonds.D[0],
-                              sim.bonds.const[0])
+                              sim.bond_constants[0])
     scale = max(np.max(np.abs(Fk)), np.max(np.abs(M1k)), np.max(np.abs(M2k)), 1e-300)
     np.testing.assert_allclose(sim.bond_loads[0][0], Fk, rtol=0, atol=1e-13 * scale + 1e-300)
     np.testing.assert_allclose(sim.bond_loads[1][0], np.r_[M1k, M2k], rtol=0,
@@ -425,7 +425,7 @@ def test_rigidly_rotated_bonded_cluster_has_no_bond_force(seed):
     P.q[:] = g
     sim.run(1)
     B = sim.bonds
-    kr = B.const[:, KR].max()
+    kr = sim.bond_constants[:, KR].max()
     tol = kr * 0.5 * 1e-12
     BF, BM = sim.bond_loads
     assert np.max(np.abs(BF)) < tol

@@ -272,7 +272,7 @@ def test_no_contact_across_an_intact_bond(order):
                      materials=[Material(Y, NU)], gravity=0.0, dt=1e-6, contacts=True,
                      check_dt=False, threads=1)
     sim.run(1)
-    c = sim.bonds.const[0]
+    c = sim.bond_constants[0]
     kr = c[0]
     F0 = sim.particles.m[0] * sim.particles.v[0] / sim.dt
     # bond: kr (rho - L0) along the bond, compression pushes 0 towards -x

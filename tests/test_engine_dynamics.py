@@ -259,7 +259,7 @@ def test_bond_breaks_in_pure_tension_at_the_tension_cutoff_then_only_contact():
     u = random_unit(rng)
     e = perp_unit(u, rng)
     sim, x1 = _pair(u)
-    c = sim.bonds.const[0]
+    c = sim.bond_constants[0]
     A = math.pi * R**2
     fn_max = A * COH / TAN
     assert c[FN_MAX] == pytest.approx(fn_max)
@@ -286,7 +286,7 @@ def test_bond_breaks_in_pure_shear_at_A_times_cohesion_then_only_contact():
     u = random_unit(rng)
     e = perp_unit(u, rng)
     sim, x1 = _pair(u)
-    c = sim.bonds.const[0]
+    c = sim.bond_constants[0]
     A = math.pi * R**2
     fs_max = A * COH
     assert c[FS_MAX] == pytest.approx(fs_max)
@@ -314,7 +314,7 @@ def test_compression_raises_the_shear_capacity():
     u = random_unit(rng)
     e = perp_unit(u, rng)
     sim, x1 = _pair(u)
-    c = sim.bonds.const[0]
+    c = sim.bond_constants[0]
     L = 2 * R
     comp = 0.3 * c[FN_MAX] / c[KR]        # compressed to fn = -0.3 Fn_max
     dphi = c[FS_MAX] / (c[KS] * L) / 300

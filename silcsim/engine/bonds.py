@@ -1,6 +1,6 @@
 """Brittle-beam bonds (SPEC 3.2), the ESyS-Particle rotational bonded interaction.
 
-One function per equation group: `bond_constants` (creation), `brittle_beam_bond`
+One function per equation group: `beam_constants` (the constants of a bond), `brittle_beam_bond`
 (forces and moments of one bond), `bond_failure_criterion`, `bond_strain_energy`,
 and `bond_forces` (the threaded kernel over all bonds).
 """
@@ -11,43 +11,70 @@ from numba import njit, prange
 
 from .vec import cross, dot, norm, qconj, qmul, rotation_matrix, scale, shortest_arc_from_z
 
-# columns of the per-bond constant table
+# columns of the table of bond constants (bond_constants)
 KR, KS, KB, KT, FN_MAX, FS_MAX, MB_MAX, MT_MAX, L0, LEVER1, LEVER2 = range(11)
 N_BOND_CONST = 11
+# columns of a bond material's row (Bonds.mat_prm): Y, G = Y/2(1+nu), C, C/tan(phi)
+M_Y, M_G, M_C, M_CT = range(4)
+N_MAT = 4
+
+
+def material_rows(youngs, poisson, cohesion, tan_angle) -> np.ndarray:
+    """(K, N_MAT) rows of bond materials from their Y, nu, C and tan(phi) (scalars or
+    arrays): what beam_constants needs besides the bond's length and radii."""
+    Y, nu, C, ta = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64).ravel()
+                                         for v in (youngs, poisson, cohesion, tan_angle)))
+    out = np.empty((len(Y), N_MAT))
+    out[:, M_Y] = Y
+    out[:, M_G] = Y / (2.0 * (1.0 + nu))
+    out[:, M_C] = C
+    out[:, M_CT] = C / ta
+    return out
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def beam_constants(D0, D1, D2, r1, r2, Y, G, C, CT):
+    """The constants of one bond (SPEC 3.2) from its creation vector D, radii and material:
+    Rb = |D|/2, A = pi Rb^2, I = A Rb^2/4, J = A Rb^2/2, L = |D|; kr = Y A/L, ks = G A/L,
+    kb = Y I/L, kt = G J/L; Fn_max = A C/tan, Fs_max = A C, Mb_max = I C/(tan Rb),
+    Mt_max = J C/Rb; L0 = r1 + r2 and the lever fractions r1/L0, r2/L0. Evaluated per
+    step from the bond's D and its material row (less memory traffic than a stored
+    table), the same way by the lanes and the scalar path."""
+    L = math.sqrt(D0 * D0 + D1 * D1 + D2 * D2)
+    inv_L = 1.0 / L
+    Rb = 0.5 * L
+    R2 = Rb * Rb
+    A = math.pi * R2
+    Ib = 0.25 * A * R2
+    J = 0.5 * A * R2
+    inv_Rb = 2.0 * inv_L
+    l0 = r1 + r2
+    inv_l0 = 1.0 / l0
+    return (Y * A * inv_L, G * A * inv_L, Y * Ib * inv_L, G * J * inv_L, A * CT, A * C,
+            Ib * CT * inv_Rb, J * C * inv_Rb, l0, r1 * inv_l0, r2 * inv_l0)
+
+
+@njit(cache=True)
+def constants_table(D, r1, r2, rows, mat):
+    """beam_constants of every bond: D (M, 3), radii r1, r2 (M,), material rows[mat[b]]."""
+    c = np.empty((D.shape[0], N_BOND_CONST))
+    for b in range(D.shape[0]):
+        m = rows[mat[b]]
+        c[b, :] = beam_constants(D[b, 0], D[b, 1], D[b, 2], r1[b], r2[b], m[M_Y], m[M_G],
+                                 m[M_C], m[M_CT])
+    return c
 
 
 def bond_constants(D, r1, r2, youngs, poisson, cohesion, tan_angle):
-    """Per-bond constants (M, N_BOND_CONST) from the creation vector D and the radii.
-
-    Rb = |D|/2, L = |D|, L0 = r1 + r2, A = pi Rb^2, I = pi Rb^4/4, J = pi Rb^4/2;
-    kr = Y A/L, ks = G A/L, kb = Y I/L, kt = G J/L; strengths of SPEC 3.2.
-    youngs, poisson, cohesion, tan_angle are per bond (arrays) or scalars.
-    """
-    D = np.asarray(D, dtype=np.float64).reshape(-1, 3)
-    L = np.sqrt(np.sum(D * D, axis=1))
-    Rb = 0.5 * L
-    A = np.pi * Rb**2
-    Ib = np.pi * Rb**4 / 4.0
-    J = np.pi * Rb**4 / 2.0
-    Y = np.broadcast_to(np.asarray(youngs, dtype=np.float64), L.shape)
-    nu = np.broadcast_to(np.asarray(poisson, dtype=np.float64), L.shape)
-    C = np.broadcast_to(np.asarray(cohesion, dtype=np.float64), L.shape)
-    ta = np.broadcast_to(np.asarray(tan_angle, dtype=np.float64), L.shape)
-    G = Y / (2.0 * (1.0 + nu))
-    c = np.empty((len(L), N_BOND_CONST))
-    c[:, KR] = Y * A / L
-    c[:, KS] = G * A / L
-    c[:, KB] = Y * Ib / L
-    c[:, KT] = G * J / L
-    c[:, FN_MAX] = A * C / ta
-    c[:, FS_MAX] = A * C
-    c[:, MB_MAX] = Ib * C / (ta * Rb)
-    c[:, MT_MAX] = J * C / Rb
-    l0 = np.asarray(r1, dtype=np.float64) + np.asarray(r2, dtype=np.float64)
-    c[:, L0] = l0
-    c[:, LEVER1] = np.asarray(r1, dtype=np.float64) / l0
-    c[:, LEVER2] = np.asarray(r2, dtype=np.float64) / l0
-    return c
+    """Per-bond constants (M, N_BOND_CONST) from the creation vectors D, the radii and the
+    material (beam_constants); youngs, poisson, cohesion, tan_angle per bond or scalars."""
+    D = np.ascontiguousarray(D, dtype=np.float64).reshape(-1, 3)
+    m = len(D)
+    rows = material_rows(*(np.broadcast_to(np.asarray(v, dtype=np.float64), (m,))
+                           for v in (youngs, poisson, cohesion, tan_angle)))
+    r1, r2 = (np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=np.float64), (m,)))
+              for v in (r1, r2))
+    return constants_table(D, r1, r2, rows, np.arange(m))
 
 
 # Below SERIES_MAX the angles are evaluated by their series (exact to round-off there:
@@ -207,7 +234,7 @@ def _store_bond(b, load, F, M1, M2):
 
 
 @njit(cache=True)
-def bond_step(b, x, q, bi, bj, bD, bconst, alive, load, crit, benergy, bbend):
+def bond_step(b, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy, bbend):
     """Forces, moments, criterion and energies of bond b by the exact scalar formula
     (zeros if it is broken): the path of broken bonds and of large angles."""
     if not alive[b]:
@@ -219,21 +246,21 @@ def bond_step(b, x, q, bi, bj, bD, bconst, alive, load, crit, benergy, bbend):
         return
     i = bi[b]
     j = bj[b]
-    c = bconst[b]
+    m = mat_prm[mat[b]]
+    kr, ks, kb, kt, fn_max, fs_max, mb_max, mt_max, l0, lever1, lever2 = beam_constants(
+        bD[b, 0], bD[b, 1], bD[b, 2], r[i], r[j], m[M_Y], m[M_G], m[M_C], m[M_CT])
     F, M1, M2, fn, fs, mt, mb = brittle_beam_bond(
         (x[i, 0], x[i, 1], x[i, 2]), (x[j, 0], x[j, 1], x[j, 2]),
         (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), (q[j, 0], q[j, 1], q[j, 2], q[j, 3]),
-        (bD[b, 0], bD[b, 1], bD[b, 2]), c[KR], c[KS], c[KB], c[KT], c[L0],
-        c[LEVER1], c[LEVER2])
+        (bD[b, 0], bD[b, 1], bD[b, 2]), kr, ks, kb, kt, l0, lever1, lever2)
     _store_bond(b, load, F, M1, M2)
-    crit[b] = bond_failure_criterion(fn, fs, mt, mb, c[FN_MAX], c[FS_MAX], c[MB_MAX],
-                                     c[MT_MAX])
-    benergy[b] = bond_strain_energy(fn, fs, mt, mb, c[KR], c[KS], c[KB], c[KT])
-    bbend[b] = 0.5 * mb * mb / c[KB]
+    crit[b] = bond_failure_criterion(fn, fs, mt, mb, fn_max, fs_max, mb_max, mt_max)
+    benergy[b] = bond_strain_energy(fn, fs, mt, mb, kr, ks, kb, kt)
+    bbend[b] = 0.5 * mb * mb / kb
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _beam_lane(a, t):
+def _beam_lane(a, t, kr, ks, kb, kt, l0, lever1, lever2):
     """brittle_beam_bond for lane t of the staged inputs a[:, t], branch-free so that
     the lane loop vectorises: the same operations in the same order as the scalar
     function on its small-angle path (so bit-identical there). The last value is True
@@ -244,8 +271,6 @@ def _beam_lane(a, t):
     qw = a[6, t]; qx = a[7, t]; qy = a[8, t]; qz = a[9, t]
     pw = a[10, t]; px = a[11, t]; py = a[12, t]; pz = a[13, t]
     D0 = a[14, t]; D1 = a[15, t]; D2 = a[16, t]
-    kr = a[17, t]; ks = a[18, t]; kb = a[19, t]; kt = a[20, t]
-    l0 = a[21, t]; lever1 = a[22, t]; lever2 = a[23, t]
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_matrix(qw, qx, qy, qz)
     dx0 = x20 - x10
     dx1 = x21 - x11
@@ -354,14 +379,14 @@ def _beam_lane(a, t):
 
 
 BOND_LANES = 128       # bonds staged per block: contiguous lanes for SIMD
-_N_IN = 28             # staged inputs per bond (see _beam_lane; 24-27 strengths)
+_N_IN = 23             # staged inputs per bond: x1, x2, q1, q2, D, r1, r2, material
 (O_F0, O_F1, O_F2, O_M10, O_M11, O_M12, O_M20, O_M21, O_M22, O_CRIT, O_E, O_BEND,
  O_SCALAR) = range(13)
 _N_OUT = 13
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def bond_forces(ids, x, q, bi, bj, bD, bconst, alive, load, crit, benergy, bbend,
+def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy, bbend,
                 record, owner, me, epart):
     """Forces, moments and failure criteria of the bonds `ids` (SPEC 3.2), into their rows
     of `load` (race-free, gathered per particle in a fixed order).
@@ -391,27 +416,28 @@ def bond_forces(ids, x, q, bi, bj, bD, bconst, alive, load, crit, benergy, bbend
             for k in range(4):
                 a[6 + k, t] = q[i, k]
                 a[10 + k, t] = q[j, k]
-                a[17 + k, t] = bconst[b, KR + k]
-            a[21, t] = bconst[b, L0]
-            a[22, t] = bconst[b, LEVER1]
-            a[23, t] = bconst[b, LEVER2]
-            for k in range(4):
-                a[24 + k, t] = bconst[b, FN_MAX + k]
+                a[19 + k, t] = mat_prm[mat[b], k]
+            a[17, t] = r[i]
+            a[18, t] = r[j]
         for t in range(m):
+            kr, ks, kb, kt, fn_max, fs_max, mb_max, mt_max, l0, lever1, lever2 = \
+                beam_constants(a[14, t], a[15, t], a[16, t], a[17, t], a[18, t],
+                               a[19 + M_Y, t], a[19 + M_G, t], a[19 + M_C, t], a[19 + M_CT, t])
             (o[O_F0, t], o[O_F1, t], o[O_F2, t], o[O_M10, t], o[O_M11, t], o[O_M12, t],
-             o[O_M20, t], o[O_M21, t], o[O_M22, t], fn, fs, mt, mb, scalar) = _beam_lane(a, t)
+             o[O_M20, t], o[O_M21, t], o[O_M22, t], fn, fs, mt, mb, scalar) = _beam_lane(
+                 a, t, kr, ks, kb, kt, l0, lever1, lever2)
             o[O_SCALAR, t] = 1.0 if scalar else 0.0
             # bond_failure_criterion and bond_strain_energy, written out for the lanes
-            o[O_CRIT, t] = fn / a[24, t] + mb / a[26, t] + fs / a[25, t] + mt / a[27, t]
-            o[O_E, t] = 0.5 * (fn * fn / a[17, t] + fs * fs / a[18, t] + mt * mt / a[20, t]
-                               + mb * mb / a[19, t])
-            o[O_BEND, t] = 0.5 * mb * mb / a[19, t]
+            o[O_CRIT, t] = fn / fn_max + mb / mb_max + fs / fs_max + mt / mt_max
+            o[O_E, t] = 0.5 * (fn * fn / kr + fs * fs / ks + mt * mt / kt + mb * mb / kb)
+            o[O_BEND, t] = 0.5 * mb * mb / kb
         esum = 0.0
         bsum = 0.0
         for t in range(m):
             b = ids[lo + t]
             if o[O_SCALAR, t] != 0.0 or not alive[b]:
-                bond_step(b, x, q, bi, bj, bD, bconst, alive, load, crit, benergy, bbend)
+                bond_step(b, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy,
+                          bbend)
             else:
                 for k in range(9):
                     load[b, k] = o[O_F0 + k, t]

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ConfigError, SimulationError
-from .bonds import bond_constants
+from .bonds import N_BOND_CONST, constants_table, material_rows
 from .neighbours import adjacency
 from .state import (
     B_VX,
@@ -149,26 +149,26 @@ def make_bonds(P: Particles, bonds, bond_material, materials, rotated: bool):
     """The bond arrays (SPEC 3.2), created from the current configuration (D in body
     frame 1 = world at q = 1), with each bond's constants from its material; returns
     (Bonds, bond_material)."""
-    x, r, q, n = P.x, P.r, P.q, len(P.r)
+    x, q, n = P.x, P.q, len(P.r)
     bonds = np.zeros((0, 2), dtype=np.int64) if bonds is None else \
         np.ascontiguousarray(bonds, dtype=np.int64).reshape(-1, 2)
     nb = len(bonds)
     bm = np.zeros(nb, dtype=np.int64) if bond_material is None else \
-        np.asarray(bond_material, dtype=np.int64)
+        np.ascontiguousarray(bond_material, dtype=np.int64).ravel()
+    if len(bm) != nb or (nb and (bm.min() < 0 or bm.max() >= len(materials))):
+        raise ValueError(f"bond_material: {len(bm)} indices for {nb} bonds, each must lie in "
+                         f"0..{len(materials) - 1} (one per entry of materials)")
     bi = bonds[:, 0].copy()
     bj = bonds[:, 1].copy()
     D = x[bj] - x[bi]
     if rotated and nb:
         from .vec import qrotate_inv  # bonds created on rotated particles
         D = np.array([qrotate_inv(tuple(q[a]), tuple(d)) for a, d in zip(bi, D)]).reshape(-1, 3)
-    mat = materials
-    Y = np.array([mat[k].youngs_modulus for k in bm]) if nb else np.zeros(0)
-    nu = np.array([mat[k].poisson_ratio for k in bm]) if nb else np.zeros(0)
-    C = np.array([mat[k].cohesion for k in bm]) if nb else np.zeros(0)
-    ta = np.array([mat[k].tan_angle for k in bm]) if nb else np.zeros(0)
-    const = bond_constants(D, r[bi], r[bj], Y, nu, C, ta) if nb else np.zeros((0, 11))
+    rows = material_rows([m.youngs_modulus for m in materials],
+                         [m.poisson_ratio for m in materials], [m.cohesion for m in materials],
+                         [m.tan_angle for m in materials])
     bptr, bidx, bside = adjacency(n, bi, bj)
-    B = Bonds(bi, bj, np.ascontiguousarray(D), np.ascontiguousarray(const),
+    B = Bonds(bi, bj, np.ascontiguousarray(D), bm, rows,
               np.ones(nb, dtype=np.uint8), np.zeros(nb), np.zeros(nb), np.zeros(nb),
               np.full(nb, -1, dtype=np.int64), np.zeros((nb, N_LOAD)),
               bptr, bidx, bside)
@@ -328,8 +328,8 @@ class Simulation:
         P, B = self.particles, self.bonds
         k = self.walls.rod_k + self.walls.ball_k
         if len(B.i):
-            k = k + np.bincount(B.i, B.const[:, 0], len(P.r)) + np.bincount(B.j, B.const[:, 0],
-                                                                            len(P.r))
+            kr = self.bond_constants[:, 0]
+            k = k + np.bincount(B.i, kr, len(P.r)) + np.bincount(B.j, kr, len(P.r))
         k = np.maximum(k, 1e-300)
         return float(np.min(2.0 * np.sqrt(P.m / k)))
 
@@ -401,6 +401,15 @@ class Simulation:
     @property
     def n_broken(self) -> int:
         return int(self.istate[IS_BROKEN])
+
+    @property
+    def bond_constants(self) -> np.ndarray:
+        """(M, N_BOND_CONST) constants of every bond (bonds.beam_constants: kr, ks, kb, kt,
+        the four strengths, L0, the lever fractions), as the kernel evaluates them."""
+        B, r = self.bonds, self.particles.r
+        if not len(B.i):
+            return np.zeros((0, N_BOND_CONST))
+        return constants_table(B.D, r[B.i], r[B.j], B.mat_prm, B.mat)
 
     @property
     def bond_loads(self) -> tuple:

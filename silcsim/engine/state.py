@@ -22,7 +22,9 @@ class Bonds(NamedTuple):
     i: np.ndarray          # (M,) first particle
     j: np.ndarray          # (M,) second particle
     D: np.ndarray          # (M,3) bond vector at creation (body frame 1)
-    const: np.ndarray      # (M, N_BOND_CONST) stiffnesses, strengths, L0, lever arms
+    mat: np.ndarray        # (M,) material of each bond: its row of mat_prm
+    mat_prm: np.ndarray    # (K, N_MAT) bond materials (bonds.material_rows); the bond
+    #                        constants follow from D, the radii and these (beam_constants)
     alive: np.ndarray      # (M,) uint8
     crit: np.ndarray       # (M,) failure criterion n + s of the last step
     energy: np.ndarray     # (M,) stored energy of the last step (ESyS's field, SPEC 3.2)

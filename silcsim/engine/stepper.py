@@ -410,7 +410,7 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
     the bonds and pairs whose first particle has owner `me`)."""
     nbid = len(bond_ids)
     epart = np.zeros((max(1, (nbid + BOND_LANES - 1) // BOND_LANES), 2))
-    bond_forces(bond_ids, P.x, P.q, B.i, B.j, B.D, B.const, B.alive, B.load,
+    bond_forces(bond_ids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive, B.load,
                 B.crit, B.energy, B.bend, record, owner, me, epart)
     use_contacts = iprm[I_CONTACTS] != 0
     cpart = np.zeros((max(1, (len(C.i) + PAIR_CHUNK - 1) // PAIR_CHUNK), 2))
