@@ -51,75 +51,88 @@ def _cell_grid(x, cell):
     return cid, start, order, nx, ny, nz
 
 
-# the half-shell stencil: the cell itself (later positions only) and the 13 neighbour
-# cells that come after it, so that every pair of cells is visited once
-_HALF_SHELL = np.array([(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1)
-                        for dz in (-1, 0, 1) if (dx, dy, dz) > (0, 0, 0)], dtype=np.int64)
+# The half-shell stencil as rows along z (the fastest cell index, so the three cells
+# dz = -1, 0, 1 of a row are contiguous in the cell-sorted order): the rows (dx, dy) that
+# come after (0, 0), and the cell's own row from the cell itself on. Every pair of
+# cells is visited once, in 5 contiguous ranges instead of 14 cells.
+_HALF_ROWS = np.array([(0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.int64)
 
 
 @njit(cache=True, inline="always")
-def _cell_pairs(c, xs, rs, ids, skin, start, nx, ny, nz, shell, ci, cj, base):
-    """Candidate pairs with a particle in cell c and the other in c (later position) or in
-    a half-shell neighbour of c, over the cell-sorted copies xs, rs; written from ci/cj[base]
-    as (lower id, higher id) if base >= 0, else only counted."""
+def _cell_pairs(c, x0s, x1s, x2s, rs, ids, skin, start, nx, ny, nz, ci, cj, base):
+    """Candidate pairs with a particle in cell c and the other in c (later position), in
+    the next cell along z or in a half-shell row, over the cell-sorted copies (x0s, x1s,
+    x2s, rs); written from ci/cj[base] as (lower id, higher id) if base >= 0, else only
+    counted."""
     cz = c % nz
     cy = (c // nz) % ny
     cx = c // (ny * nz)
     cnt = 0
-    for p in range(start[c], start[c + 1]):
-        x0 = xs[p, 0]
-        x1 = xs[p, 1]
-        x2 = xs[p, 2]
-        rp = rs[p]
-        for k in range(-1, len(shell)):
-            if k < 0:
-                lo = p + 1
-                hi = start[c + 1]
+    for k in range(-1, len(_HALF_ROWS)):
+        if k < 0:
+            first = start[c]
+            hi = start[c + 2] if cz + 1 < nz else start[c + 1]
+        else:
+            ax = cx + _HALF_ROWS[k, 0]
+            ay = cy + _HALF_ROWS[k, 1]
+            if ax < 0 or ax >= nx or ay < 0 or ay >= ny:
+                continue
+            row = (ax * ny + ay) * nz
+            first = start[row + max(cz - 1, 0)]
+            hi = start[row + min(cz + 2, nz)]
+        for p in range(start[c], start[c + 1]):
+            x0 = x0s[p]
+            x1 = x1s[p]
+            x2 = x2s[p]
+            rp = rs[p] + skin
+            lo = p + 1 if k < 0 else first
+            if base < 0:
+                m = 0
+                for q in range(lo, hi):
+                    d0 = x0 - x0s[q]
+                    d1 = x1 - x1s[q]
+                    d2 = x2 - x2s[q]
+                    cut = rp + rs[q]          # = r_i + r_j + skin
+                    if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
+                        m += 1
+                cnt += m
             else:
-                ax = cx + shell[k, 0]
-                ay = cy + shell[k, 1]
-                az = cz + shell[k, 2]
-                if ax < 0 or ax >= nx or ay < 0 or ay >= ny or az < 0 or az >= nz:
-                    continue
-                cc = (ax * ny + ay) * nz + az
-                lo = start[cc]
-                hi = start[cc + 1]
-            for q in range(lo, hi):
-                d0 = x0 - xs[q, 0]
-                d1 = x1 - xs[q, 1]
-                d2 = x2 - xs[q, 2]
-                cut = rp + rs[q] + skin       # = r_i + r_j + skin exactly
-                if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
-                    if base >= 0:
+                for q in range(lo, hi):
+                    d0 = x0 - x0s[q]
+                    d1 = x1 - x1s[q]
+                    d2 = x2 - x2s[q]
+                    cut = rp + rs[q]
+                    if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
                         a = ids[p]
                         b = ids[q]
                         ci[base + cnt] = min(a, b)
                         cj[base + cnt] = max(a, b)
-                    cnt += 1
+                        cnt += 1
     return cnt
 
 
 @njit(cache=True, parallel=True)
 def build_pairs(x, r, skin, rmax):
     """Candidate pairs (ci, cj): all pairs with d < r_i + r_j + skin, i < j, sorted by
-    (i, j). Cells of 2 Rmax + skin, a half-shell stencil over cell-sorted coordinates,
-    then a counting sort by i (and j within each i)."""
+    (i, j). Cells of 2 Rmax + skin, a half-shell stencil over cell-sorted coordinates
+    (structure of arrays), then a counting sort by i (and j within each i)."""
     n = x.shape[0]
     cid, start, order, nx, ny, nz = _cell_grid(x, 2.0 * rmax + skin)
     ncell = len(start) - 1
-    xs = np.empty((n, 3))
+    x0s = np.empty(n)
+    x1s = np.empty(n)
+    x2s = np.empty(n)
     rs = np.empty(n)
     for p in prange(n):
         i = order[p]
-        xs[p, 0] = x[i, 0]
-        xs[p, 1] = x[i, 1]
-        xs[p, 2] = x[i, 2]
+        x0s[p] = x[i, 0]
+        x1s[p] = x[i, 1]
+        x2s[p] = x[i, 2]
         rs[p] = r[i]
-    shell = _HALF_SHELL
     dummy = np.empty(0, dtype=np.int64)
     counts = np.zeros(ncell, dtype=np.int64)
     for c in prange(ncell):
-        counts[c] = _cell_pairs(c, xs, rs, order, skin, start, nx, ny, nz, shell, dummy,
+        counts[c] = _cell_pairs(c, x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, dummy,
                                 dummy, -1)
     offs = np.zeros(ncell + 1, dtype=np.int64)
     for c in range(ncell):
@@ -128,7 +141,7 @@ def build_pairs(x, r, skin, rmax):
     ti = np.empty(m, dtype=np.int64)
     tj = np.empty(m, dtype=np.int64)
     for c in prange(ncell):
-        _cell_pairs(c, xs, rs, order, skin, start, nx, ny, nz, shell, ti, tj, offs[c])
+        _cell_pairs(c, x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, ti, tj, offs[c])
     # counting sort by i, then insertion sort of the (short) j runs
     ptr = np.zeros(n + 1, dtype=np.int64)
     for p in range(m):
@@ -221,11 +234,11 @@ def adjacency(n, pi, pj):
     return ptr, idx, side
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def find_pair_bonds(ci, cj, bptr, bidx, bside, bi, bj):
     """Bond index joining each candidate pair, or -1."""
     out = np.full(len(ci), -1, dtype=np.int64)
-    for p in range(len(ci)):
+    for p in prange(len(ci)):
         i = ci[p]
         j = cj[p]
         for s in range(bptr[i], bptr[i + 1]):
