@@ -9,6 +9,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .state import BOND_FAILING
 from .vec import cross, dot, norm, qconj, qmul, rotation_matrix, scale, shortest_arc_from_z
 
 # columns of the table of bond constants (bond_constants)
@@ -236,7 +237,8 @@ def _store_bond(b, load, F, M1, M2):
 @njit(cache=True)
 def bond_step(b, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy, bbend):
     """Forces, moments, criterion and energies of bond b by the exact scalar formula
-    (zeros if it is broken): the path of broken bonds and of large angles."""
+    (zeros if it is broken): the path of broken bonds and of large angles. A bond whose
+    criterion exceeds 1 is marked BOND_FAILING."""
     if not alive[b]:
         z = (0.0, 0.0, 0.0)
         _store_bond(b, load, z, z, z)
@@ -255,6 +257,8 @@ def bond_step(b, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy, 
         (bD[b, 0], bD[b, 1], bD[b, 2]), kr, ks, kb, kt, l0, lever1, lever2)
     _store_bond(b, load, F, M1, M2)
     crit[b] = bond_failure_criterion(fn, fs, mt, mb, fn_max, fs_max, mb_max, mt_max)
+    if crit[b] > 1.0:
+        alive[b] = BOND_FAILING
     benergy[b] = bond_strain_energy(fn, fs, mt, mb, kr, ks, kb, kt)
     bbend[b] = 0.5 * mb * mb / kb
 
@@ -389,14 +393,15 @@ _N_OUT = 13
 def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy, bbend,
                 record, owner, me, epart):
     """Forces, moments and failure criteria of the bonds `ids` (SPEC 3.2), into their rows
-    of `load` (race-free, gathered per particle in a fixed order).
+    of `load` (race-free, gathered per particle in a fixed order); bonds whose criterion
+    exceeds 1 are marked BOND_FAILING (removed at the start of the next step).
 
     Blocks of BOND_LANES bonds: gather their inputs into contiguous lanes, evaluate all
     lanes branch-free (vectorised), recompute the few large-angle or broken bonds with
     the exact scalar function, scatter. With `record`, also the per-bond energies
     (benergy: ESyS's stored energy; bbend: mb^2/2kb, the part of the bending work it
-    leaves out) and per block their sums over bonds whose first particle has owner `me`
-    (epart[block] = (energy, bend)).
+    leaves out) and the criteria (crit), and per block their sums over bonds whose first
+    particle has owner `me` (epart[block] = (energy, bend)).
     """
     nb = len(ids)
     nblk = (nb + BOND_LANES - 1) // BOND_LANES
@@ -441,8 +446,10 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
             else:
                 for k in range(9):
                     load[b, k] = o[O_F0 + k, t]
-                crit[b] = o[O_CRIT, t]
+                if o[O_CRIT, t] > 1.0:
+                    alive[b] = BOND_FAILING
                 if record:
+                    crit[b] = o[O_CRIT, t]
                     benergy[b] = o[O_E, t]
                     bbend[b] = o[O_BEND, t]
             if record and owner[bi[b]] == me:

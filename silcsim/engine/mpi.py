@@ -651,13 +651,15 @@ class ParallelSimulation(Simulation):
         lb = self.lbonds
         ob = lb[self.owner[B.i[lb]] == self.rank]
         blk = np.concatenate([ob[:, None].astype(np.float64), B.crit[ob, None],
-                              B.energy[ob, None], B.bend[ob, None], B.load[ob]], axis=1)
+                              B.energy[ob, None], B.bend[ob, None],
+                              B.alive[ob, None].astype(np.float64), B.load[ob]], axis=1)
         allb, _ = self._allgather_rows(blk)
         bid = allb[:, 0].astype(np.int64)
         B.crit[bid] = allb[:, 1]
         B.energy[bid] = allb[:, 2]
         B.bend[bid] = allb[:, 3]
-        B.load[bid] = allb[:, 4:4 + N_LOAD]
+        B.alive[bid] = allb[:, 4].astype(np.uint8)    # BOND_FAILING marks pending removals
+        B.load[bid] = allb[:, 5:5 + N_LOAD]
         op = np.nonzero(self.owner[C.i] == self.rank)[0]
         blk = np.concatenate([C.i[op, None].astype(np.float64), C.j[op, None].astype(np.float64),
                               C.bond[op, None].astype(np.float64), C.T[op], C.energy[op, None],

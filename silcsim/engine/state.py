@@ -25,8 +25,9 @@ class Bonds(NamedTuple):
     mat: np.ndarray        # (M,) material of each bond: its row of mat_prm
     mat_prm: np.ndarray    # (K, N_MAT) bond materials (bonds.material_rows); the bond
     #                        constants follow from D, the radii and these (beam_constants)
-    alive: np.ndarray      # (M,) uint8
-    crit: np.ndarray       # (M,) failure criterion n + s of the last step
+    alive: np.ndarray      # (M,) uint8: BOND_BROKEN, BOND_INTACT, or BOND_FAILING (intact,
+    #                        its criterion exceeded 1 this step: removed at the next start)
+    crit: np.ndarray       # (M,) failure criterion n + s of the last recorded step
     energy: np.ndarray     # (M,) stored energy of the last step (ESyS's field, SPEC 3.2)
     bend: np.ndarray       # (M,) mb^2/2kb: added to `energy` gives the work-consistent energy
     break_step: np.ndarray  # (M,) int64 step at which the bond was removed, -1 intact
@@ -83,6 +84,9 @@ CHANNELS = (
     "top_disp_mm",
 )
 N_CH = len(CHANNELS)
+
+# bond states (Bonds.alive; nonzero = intact)
+BOND_BROKEN, BOND_INTACT, BOND_FAILING = 0, 1, 2
 
 # stepper status codes
 ST_DONE, ST_BUFFER_FULL, ST_BLOWUP = 0, 1, 2

@@ -37,6 +37,8 @@ from .state import (
     BALL_DYNAMIC,
     BALL_KINEMATIC,
     BALL_NONE,
+    BOND_BROKEN,
+    BOND_FAILING,
     H_BEND,
     H_BOND_E,
     H_CONT_E,
@@ -174,13 +176,13 @@ def remove_failed_bonds(k, B, bond_ids, owner, me):
     nb = len(bond_ids)
     nch = (nb + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
     cnt = np.zeros(max(nch, 1), dtype=np.int64)
-    alive, crit, brk, bi = B.alive, B.crit, B.break_step, B.i
+    alive, brk, bi = B.alive, B.break_step, B.i
     for c in prange(nch):
         m = 0
         for s in range(c * PARTICLE_CHUNK, min(nb, (c + 1) * PARTICLE_CHUNK)):
             b = bond_ids[s]
-            if alive[b] and crit[b] > 1.0:
-                alive[b] = 0
+            if alive[b] == BOND_FAILING:
+                alive[b] = BOND_BROKEN
                 brk[b] = k
                 if owner[bi[b]] == me:
                     m += 1

@@ -442,7 +442,8 @@ def write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason,
     sieve.insert(0, "job_id", row["job_id"])
     write_parquet(sieve, out / SIEVE)
     write_npz(out / FINAL_STATE, x=sim.particles.x, v=sim.particles.v,
-              alive=sim.bonds.alive, break_step=sim.bonds.break_step, labels=labels,
+              alive=(sim.bonds.alive != 0).astype(np.uint8), break_step=sim.bonds.break_step,
+              labels=labels,
               r=spec.radii, bonds=spec.bonds, x0=spec.positions,
               contact_step=info["contact_step"], dt_ms=sim.dt)
     write_json({k: (v if not isinstance(v, (np.generic,)) else v.item()) for k, v in row.items()
