@@ -19,6 +19,7 @@ from silcsim.engine import (
     time_step,
 )
 from silcsim.engine.state import CHANNELS
+from silcsim.errors import SimulationError
 
 KR, KS, KB, KT, FN_MAX, FS_MAX, MB_MAX, MT_MAX, L0, LEVER1, LEVER2 = range(11)
 
@@ -379,6 +380,17 @@ def test_checkpoint_continuation_is_bit_identical(tmp_path):
     assert np.array_equal(a.bonds.alive, b.bonds.alive)
     assert np.array_equal(a.contacts.T, b.contacts.T)
     assert np.array_equal(a.ball_position, b.ball_position)
+
+
+def test_checkpoint_of_another_state_layout_is_refused_in_one_line(tmp_path):
+    a = impact_system()
+    a.run(5)
+    a.save_checkpoint(tmp_path / "ck.npz")
+    with np.load(tmp_path / "ck.npz") as z:
+        old = {k: z[k] for k in z.files if k != "b_mat_prm"}   # a field this version needs
+    np.savez(tmp_path / "old.npz", **old)
+    with pytest.raises(SimulationError, match="older silcsim .* rerun the simulation"):
+        impact_system().load_checkpoint(tmp_path / "old.npz")
 
 
 def test_time_step_rule():

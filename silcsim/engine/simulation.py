@@ -500,9 +500,13 @@ class Simulation:
     def load_checkpoint(self, path) -> None:
         """Restore a state saved by save_checkpoint into this (same-sized) simulation."""
         with np.load(path) as z:
-            if "b_load" not in z.files or z["b_load"].shape[1:] != (N_LOAD,):
+            need = [pre + f for pre, nt in (("p_", self.particles), ("b_", self.bonds),
+                                            ("c_", self.contacts), ("w_", self.walls))
+                    for f in nt._fields]
+            if (any(k not in z.files for k in need)
+                    or z["b_load"].shape[1:] != (N_LOAD,)):
                 raise SimulationError(
-                    f"{path}: checkpoint written by an older silcsim (other load layout); "
+                    f"{path}: checkpoint written by an older silcsim (other state layout); "
                     f"rerun the simulation from the start")
 
             def grab(prefix, nt):
