@@ -70,12 +70,20 @@ def contact_forces(x, v, w, r, ci, cj, cbond, alive, delay, T, youngs, poisson, 
             if b < 0 or not (delay or alive[b]):
                 i = ci[p]
                 j = cj[p]
-                F1, M1, M2, Tn, e, touching = frictional_contact(
-                    (x[i, 0], x[i, 1], x[i, 2]), (x[j, 0], x[j, 1], x[j, 2]),
-                    (v[i, 0], v[i, 1], v[i, 2]), (v[j, 0], v[j, 1], v[j, 2]),
-                    (w[i, 0], w[i, 1], w[i, 2]), (w[j, 0], w[j, 1], w[j, 2]),
-                    r[i], r[j], (T[p, 0], T[p, 1], T[p, 2]), youngs, poisson, mu_s, mu_d,
-                    dt)
+                # frictional_contact's own distance test first, so that the pairs that do
+                # not touch (most of them) read only the two positions
+                d0 = x[i, 0] - x[j, 0]
+                d1 = x[i, 1] - x[j, 1]
+                d2 = x[i, 2] - x[j, 2]
+                d = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                touching = False
+                if d < r[i] + r[j] and d != 0.0:
+                    F1, M1, M2, Tn, e, touching = frictional_contact(
+                        (x[i, 0], x[i, 1], x[i, 2]), (x[j, 0], x[j, 1], x[j, 2]),
+                        (v[i, 0], v[i, 1], v[i, 2]), (v[j, 0], v[j, 1], v[j, 2]),
+                        (w[i, 0], w[i, 1], w[i, 2]), (w[j, 0], w[j, 1], w[j, 2]),
+                        r[i], r[j], (T[p, 0], T[p, 1], T[p, 2]), youngs, poisson, mu_s,
+                        mu_d, dt)
                 if touching:
                     for q in range(3):
                         load[p, q] = F1[q]
@@ -88,8 +96,9 @@ def contact_forces(x, v, w, r, ci, cj, cbond, alive, delay, T, youngs, poisson, 
                         esum += e
                         nt += 1
                 else:
-                    for q in range(3):
-                        T[p, q] = 0.0
+                    if T[p, 0] != 0.0 or T[p, 1] != 0.0 or T[p, 2] != 0.0:
+                        for q in range(3):
+                            T[p, q] = 0.0
                     if live[p]:
                         live[p] = 0
                         cenergy[p] = 0.0
