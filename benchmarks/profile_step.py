@@ -59,9 +59,11 @@ def profile(sim, reps):
         bond_forces(bids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive, B.load,
                     B.crit, B.energy, B.bend, record, owner, 0, epart)
 
+    T = C.T.copy()    # the timed calls update their own copy of the springs
+
     def contacts():
         contact_forces(P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive,
-                       iprm[I_CONTACT_DELAY] != 0, C.T.copy(), prm[P_CY], prm[P_CNU],
+                       iprm[I_CONTACT_DELAY] != 0, T, prm[P_CY], prm[P_CNU],
                        prm[P_MU_S], prm[P_MU_D], prm[P_DT], C.load, C.live,
                        C.energy, owner, 0, cpart)
 

@@ -147,8 +147,8 @@ def make_particles(positions, radii, density, masses, velocities, angular_veloci
 
 def make_bonds(P: Particles, bonds, bond_material, materials, rotated: bool):
     """The bond arrays (SPEC 3.2), created from the current configuration (D in body
-    frame 1 = world at q = 1), with each bond's constants from its material; returns
-    (Bonds, bond_material)."""
+    frame 1 = world at q = 1), with each bond's material index and one row per material
+    (the constants follow from these, bonds.beam_constants); returns (Bonds, bond_material)."""
     x, q, n = P.x, P.q, len(P.r)
     bonds = np.zeros((0, 2), dtype=np.int64) if bonds is None else \
         np.ascontiguousarray(bonds, dtype=np.int64).reshape(-1, 2)
