@@ -51,73 +51,87 @@ def _cell_grid(x, cell):
     return cid, start, order, nx, ny, nz
 
 
-# The half-shell stencil as rows along z (the fastest cell index, so the three cells
-# dz = -1, 0, 1 of a row are contiguous in the cell-sorted order): the rows (dx, dy) that
-# come after (0, 0), and the cell's own row from the cell itself on. Every pair of
-# cells is visited once, in 5 contiguous ranges instead of 14 cells.
-_HALF_ROWS = np.array([(0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.int64)
+# Cells of half the largest cutoff (2 Rmax + skin)/2, so a pair is at most 2 cells apart
+# along each axis; the half-shell stencil as rows along z (the fastest cell index: the 5
+# cells dz = -2..2 of a row are contiguous in the cell-sorted order): the 12 rows (dx, dy)
+# that come after (0, 0), and the cell's own row from the cell itself on. Every pair of
+# cells is visited once, in 13 contiguous ranges; half-size cells scan ~1.7x less volume
+# than cells of the full cutoff with their 14.
+_HALF_ROWS = np.array([(0, 1), (0, 2), (1, -2), (1, -1), (1, 0), (1, 1), (1, 2),
+                       (2, -2), (2, -1), (2, 0), (2, 1), (2, 2)], dtype=np.int64)
+_CELL_CHUNK = 64        # cells per parallel chunk of the search
+_PAIRS_PER_PARTICLE = 8  # first guess of a chunk's buffer (pairs per particle; ~3.6 in a
+#                          dense packing); a chunk that overflows makes the search rerun
 
 
 @njit(cache=True, inline="always")
-def _cell_pairs(c, x0s, x1s, x2s, rs, ids, skin, start, nx, ny, nz, ci, cj, base):
-    """Candidate pairs with a particle in cell c and the other in c (later position), in
-    the next cell along z or in a half-shell row, over the cell-sorted copies (x0s, x1s,
-    x2s, rs); written from ci/cj[base] as (lower id, higher id) if base >= 0, else only
-    counted."""
+def _cell_pairs(c, x0s, x1s, x2s, rs, ids, skin, start, nx, ny, nz, ci, cj, base, cap, cnt):
+    """Candidate pairs with a particle in cell c and the other later in c's own row or in
+    a half-shell row, over the cell-sorted copies (x0s, x1s, x2s, rs): written from
+    ci/cj[base + cnt] as (lower id, higher id) while fewer than `cap` have been written;
+    returns the running count (also past cap, so that an overflow can be sized)."""
     cz = c % nz
     cy = (c // nz) % ny
     cx = c // (ny * nz)
-    cnt = 0
     for k in range(-1, len(_HALF_ROWS)):
         if k < 0:
             first = start[c]
-            hi = start[c + 2] if cz + 1 < nz else start[c + 1]
+            hi = start[min(c + 3, c + nz - cz)]
         else:
             ax = cx + _HALF_ROWS[k, 0]
             ay = cy + _HALF_ROWS[k, 1]
             if ax < 0 or ax >= nx or ay < 0 or ay >= ny:
                 continue
             row = (ax * ny + ay) * nz
-            first = start[row + max(cz - 1, 0)]
-            hi = start[row + min(cz + 2, nz)]
+            first = start[row + max(cz - 2, 0)]
+            hi = start[row + min(cz + 3, nz)]
         for p in range(start[c], start[c + 1]):
             x0 = x0s[p]
             x1 = x1s[p]
             x2 = x2s[p]
-            rp = rs[p] + skin
+            rp = rs[p]
             lo = p + 1 if k < 0 else first
-            if base < 0:
-                m = 0
-                for q in range(lo, hi):
-                    d0 = x0 - x0s[q]
-                    d1 = x1 - x1s[q]
-                    d2 = x2 - x2s[q]
-                    cut = rp + rs[q]          # = r_i + r_j + skin
-                    if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
-                        m += 1
-                cnt += m
-            else:
-                for q in range(lo, hi):
-                    d0 = x0 - x0s[q]
-                    d1 = x1 - x1s[q]
-                    d2 = x2 - x2s[q]
-                    cut = rp + rs[q]
-                    if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
+            for q in range(lo, hi):
+                d0 = x0 - x0s[q]
+                d1 = x1 - x1s[q]
+                d2 = x2 - x2s[q]
+                cut = (rp + rs[q]) + skin     # symmetric in the two particles
+                if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
+                    if cnt < cap:
                         a = ids[p]
                         b = ids[q]
                         ci[base + cnt] = min(a, b)
                         cj[base + cnt] = max(a, b)
-                        cnt += 1
+                    cnt += 1
     return cnt
+
+
+@njit(cache=True, parallel=True)
+def _search(x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, per_particle, ti, tj, cnt):
+    """One pass of the cell search: chunk g of _CELL_CHUNK cells writes its pairs from
+    per_particle * (its first particle's sorted position), at most per_particle per
+    particle of the chunk; cnt[g] is its count (> its capacity: it overflowed)."""
+    ncell = len(start) - 1
+    for g in prange(len(cnt)):
+        c0 = g * _CELL_CHUNK
+        c1 = min(ncell, c0 + _CELL_CHUNK)
+        base = per_particle * start[c0]
+        cap = per_particle * (start[c1] - start[c0])
+        m = 0
+        for c in range(c0, c1):
+            m = _cell_pairs(c, x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, ti, tj,
+                            base, cap, m)
+        cnt[g] = m
 
 
 @njit(cache=True, parallel=True)
 def build_pairs(x, r, skin, rmax):
     """Candidate pairs (ci, cj): all pairs with d < r_i + r_j + skin, i < j, sorted by
-    (i, j). Cells of 2 Rmax + skin, a half-shell stencil over cell-sorted coordinates
-    (structure of arrays), then a counting sort by i (and j within each i)."""
+    (i, j). Cells of half the largest cutoff, a half-shell stencil over cell-sorted
+    coordinates (structure of arrays) in one pass, then a counting sort by i (and j
+    within each i)."""
     n = x.shape[0]
-    cid, start, order, nx, ny, nz = _cell_grid(x, 2.0 * rmax + skin)
+    cid, start, order, nx, ny, nz = _cell_grid(x, 0.5 * (2.0 * rmax + skin))
     ncell = len(start) - 1
     x0s = np.empty(n)
     x1s = np.empty(n)
@@ -129,33 +143,42 @@ def build_pairs(x, r, skin, rmax):
         x1s[p] = x[i, 1]
         x2s[p] = x[i, 2]
         rs[p] = r[i]
-    dummy = np.empty(0, dtype=np.int64)
-    counts = np.zeros(ncell, dtype=np.int64)
-    for c in prange(ncell):
-        counts[c] = _cell_pairs(c, x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, dummy,
-                                dummy, -1)
-    offs = np.zeros(ncell + 1, dtype=np.int64)
-    for c in range(ncell):
-        offs[c + 1] = offs[c] + counts[c]
-    m = offs[ncell]
-    ti = np.empty(m, dtype=np.int64)
-    tj = np.empty(m, dtype=np.int64)
-    for c in prange(ncell):
-        _cell_pairs(c, x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, ti, tj, offs[c])
+    nchunk = max(1, (ncell + _CELL_CHUNK - 1) // _CELL_CHUNK)
+    cnt = np.zeros(nchunk, dtype=np.int64)
+    per = _PAIRS_PER_PARTICLE
+    while True:
+        ti = np.empty(per * n, dtype=np.int64)
+        tj = np.empty(per * n, dtype=np.int64)
+        _search(x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, per, ti, tj, cnt)
+        need = per
+        for g in range(nchunk):
+            c0 = g * _CELL_CHUNK
+            npart = start[min(ncell, c0 + _CELL_CHUNK)] - start[c0]
+            while cnt[g] > need * npart:
+                need += 1
+        if need == per:
+            break
+        per = need
     # counting sort by i, then insertion sort of the (short) j runs
     ptr = np.zeros(n + 1, dtype=np.int64)
-    for p in range(m):
-        ptr[ti[p] + 1] += 1
+    m = 0
+    for g in range(nchunk):
+        base = per * start[g * _CELL_CHUNK]
+        for t in range(base, base + cnt[g]):
+            ptr[ti[t] + 1] += 1
+        m += cnt[g]
     for i in range(n):
         ptr[i + 1] += ptr[i]
     fill = ptr[:-1].copy()
     ci = np.empty(m, dtype=np.int64)
     cj = np.empty(m, dtype=np.int64)
-    for p in range(m):
-        i = ti[p]
-        ci[fill[i]] = i
-        cj[fill[i]] = tj[p]
-        fill[i] += 1
+    for g in range(nchunk):
+        base = per * start[g * _CELL_CHUNK]
+        for t in range(base, base + cnt[g]):
+            i = ti[t]
+            ci[fill[i]] = i
+            cj[fill[i]] = tj[t]
+            fill[i] += 1
     for i in prange(n):
         for p in range(ptr[i] + 1, ptr[i + 1]):
             v = cj[p]
