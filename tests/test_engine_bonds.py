@@ -435,3 +435,29 @@ def test_rigidly_rotated_bonded_cluster_has_no_bond_force(seed):
     assert np.max(np.abs(P.w)) * P.inertia.max() / sim.dt < tol * 0.5
     assert sim.series()["bond_energy_mJ"].iloc[-1] < 1e-20
     assert B.alive.all()
+
+
+def test_kernel_criterion_and_energies_equal_the_spec_forms():
+    """The kernels' division-free criterion and energies (criterion_and_energies) equal
+    bond_failure_criterion and bond_strain_energy of beam_constants to round-off."""
+    from silcsim.engine.bonds import beam_constants, criterion_and_energies
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        D = rng.normal(size=3) * rng.uniform(0.1, 2.0)
+        r1, r2 = rng.uniform(0.1, 1.0, 2)
+        Y, nu, C, ta = rng.uniform(1e3, 1e5), rng.uniform(0, 0.45), rng.uniform(1, 100), \
+            rng.uniform(0.2, 2.0)
+        G = Y / (2 * (1 + nu))
+        fn, fs, mt, mb = rng.normal(size=4) * [10, 10, 1, 1]
+        fs, mt, mb = abs(fs), abs(mt), abs(mb)
+        kr, ks, kb, kt, fn_max, fs_max, mb_max, mt_max, *_ = beam_constants(
+            *D, r1, r2, Y, G, C, C / ta)
+        crit, energy, bend = criterion_and_energies(fn, fs, mt, mb, *D, 1 / Y, 1 / G, 1 / C,
+                                                    ta / C)
+        ref = bond_failure_criterion(fn, fs, mt, mb, fn_max, fs_max, mb_max, mt_max)
+        scale = abs(fn / fn_max) + fs / fs_max + mt / mt_max + mb / mb_max
+        assert abs(crit - ref) <= 1e-14 * scale
+        assert energy == pytest.approx(bond_strain_energy(fn, fs, mt, mb, kr, ks, kb, kt),
+                                       rel=1e-14)
+        assert bend == pytest.approx(0.5 * mb * mb / kb, rel=1e-14)

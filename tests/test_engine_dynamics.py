@@ -362,6 +362,27 @@ def test_one_and_two_threads_give_bit_identical_series():
         assert np.array_equal(a, b)
 
 
+def test_leaving_broken_bonds_out_of_the_kernels_changes_no_trajectory(monkeypatch):
+    """Steps compute only the intact bonds (broken ones keep zero rows); computing every
+    bond each step, broken ones through the scalar path, gives the same bits."""
+    import silcsim.engine.simulation as simulation
+
+    a = impact_system()
+    a.run(600)
+    monkeypatch.setattr(simulation, "intact_bonds", lambda B, ids: ids.copy())
+    b = impact_system()
+    b.run(600)
+    assert (~a.bonds.alive.astype(bool)).sum() > 0, "the test should break some bonds"
+    broken = a.bonds.alive == 0
+    assert not a.bonds.load[broken].any() and not a.bonds.energy[broken].any()
+    for f in ("x", "v", "q", "w"):
+        assert np.array_equal(getattr(a.particles, f), getattr(b.particles, f)), f
+    assert np.array_equal(a.bonds.break_step, b.bonds.break_step)
+    forces = [c for c in CHANNELS if not c.endswith("_mJ")]
+    assert np.array_equal(a.series()[forces].to_numpy(), b.series()[forces].to_numpy())
+    assert np.allclose(a.series().to_numpy(), b.series().to_numpy(), rtol=1e-12, atol=1e-15)
+
+
 def test_checkpoint_continuation_is_bit_identical(tmp_path):
     a = impact_system()
     a.run(350)

@@ -225,6 +225,28 @@ def bond_strain_energy(fn, fs, mt, mb, kr, ks, kb, kt):
     return 0.5 * (fn * fn / kr + fs * fs / ks + mt * mt / kt + mb * mb / kb)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def criterion_and_energies(fn, fs, mt, mb, D0, D1, D2, inv_Y, inv_G, inv_C, inv_CT):
+    """bond_failure_criterion, bond_strain_energy and mb^2/2kb of a bond with creation
+    vector D, multiplied out over beam_constants so that they take no division (the
+    kernels' form; equal to the SPEC forms to round-off): with L = |D|, 1/Rb = 2/L and
+    1/A = 4/(pi L^2),
+    n + s = (1/A) [(fn + 4 mb/Rb) tan/C + (fs + 2 mt/Rb)/C],
+    energy = (L/2A) [(fn^2 + 4 mb^2/Rb^2)/Y + (fs^2 + 2 mt^2/Rb^2)/G],
+    mb^2/2kb = (2 L/A) mb^2/(Y Rb^2). inv_*: the material's reciprocals."""
+    L = math.sqrt(D0 * D0 + D1 * D1 + D2 * D2)
+    inv_L = 1.0 / L
+    inv_A = (4.0 / math.pi) * inv_L * inv_L
+    inv_Rb = 2.0 * inv_L
+    inv_R2 = inv_Rb * inv_Rb
+    crit = inv_A * ((fn + 4.0 * mb * inv_Rb) * inv_CT + (fs + 2.0 * mt * inv_Rb) * inv_C)
+    la = L * inv_A
+    energy = 0.5 * la * ((fn * fn + 4.0 * mb * mb * inv_R2) * inv_Y
+                         + (fs * fs + 2.0 * mt * mt * inv_R2) * inv_G)
+    bend = 2.0 * la * mb * mb * inv_Y * inv_R2
+    return crit, energy, bend
+
+
 @njit(cache=True, inline="always")
 def _store_bond(b, load, F, M1, M2):
     """The bond's row of loads: F (on particle 1; -F on 2), M1, M2."""
@@ -249,18 +271,18 @@ def bond_step(b, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy, 
     i = bi[b]
     j = bj[b]
     m = mat_prm[mat[b]]
-    kr, ks, kb, kt, fn_max, fs_max, mb_max, mt_max, l0, lever1, lever2 = beam_constants(
+    kr, ks, kb, kt, _, _, _, _, l0, lever1, lever2 = beam_constants(
         bD[b, 0], bD[b, 1], bD[b, 2], r[i], r[j], m[M_Y], m[M_G], m[M_C], m[M_CT])
     F, M1, M2, fn, fs, mt, mb = brittle_beam_bond(
         (x[i, 0], x[i, 1], x[i, 2]), (x[j, 0], x[j, 1], x[j, 2]),
         (q[i, 0], q[i, 1], q[i, 2], q[i, 3]), (q[j, 0], q[j, 1], q[j, 2], q[j, 3]),
         (bD[b, 0], bD[b, 1], bD[b, 2]), kr, ks, kb, kt, l0, lever1, lever2)
     _store_bond(b, load, F, M1, M2)
-    crit[b] = bond_failure_criterion(fn, fs, mt, mb, fn_max, fs_max, mb_max, mt_max)
+    crit[b], benergy[b], bbend[b] = criterion_and_energies(
+        fn, fs, mt, mb, bD[b, 0], bD[b, 1], bD[b, 2], 1.0 / m[M_Y], 1.0 / m[M_G],
+        1.0 / m[M_C], 1.0 / m[M_CT])
     if crit[b] > 1.0:
         alive[b] = BOND_FAILING
-    benergy[b] = bond_strain_energy(fn, fs, mt, mb, kr, ks, kb, kt)
-    bbend[b] = 0.5 * mb * mb / kb
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -383,7 +405,8 @@ def _beam_lane(a, t, kr, ks, kb, kt, l0, lever1, lever2):
 
 
 BOND_LANES = 128       # bonds staged per block: contiguous lanes for SIMD
-_N_IN = 23             # staged inputs per bond: x1, x2, q1, q2, D, r1, r2, material
+_N_IN = 25             # staged inputs per bond: x1, x2, q1, q2, D, r1, r2, material:
+_S_MAT = 19            # Y, G (the stiffnesses) and 1/Y, 1/G, 1/C, 1/CT from here
 (O_F0, O_F1, O_F2, O_M10, O_M11, O_M12, O_M20, O_M21, O_M22, O_CRIT, O_E, O_BEND,
  O_SCALAR) = range(13)
 _N_OUT = 13
@@ -405,6 +428,16 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
     """
     nb = len(ids)
     nblk = (nb + BOND_LANES - 1) // BOND_LANES
+    # the staged material values: the stiffness moduli and the reciprocals of the
+    # criterion and energies (criterion_and_energies), once per material
+    mrow = np.empty((mat_prm.shape[0], _N_IN - _S_MAT))
+    for k in range(mat_prm.shape[0]):
+        mrow[k, 0] = mat_prm[k, M_Y]
+        mrow[k, 1] = mat_prm[k, M_G]
+        mrow[k, 2] = 1.0 / mat_prm[k, M_Y]
+        mrow[k, 3] = 1.0 / mat_prm[k, M_G]
+        mrow[k, 4] = 1.0 / mat_prm[k, M_C]
+        mrow[k, 5] = 1.0 / mat_prm[k, M_CT]
     for blk in prange(nblk):
         lo = blk * BOND_LANES
         m = min(nb, lo + BOND_LANES) - lo
@@ -421,21 +454,23 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
             for k in range(4):
                 a[6 + k, t] = q[i, k]
                 a[10 + k, t] = q[j, k]
-                a[19 + k, t] = mat_prm[mat[b], k]
+            for k in range(_N_IN - _S_MAT):
+                a[_S_MAT + k, t] = mrow[mat[b], k]
             a[17, t] = r[i]
             a[18, t] = r[j]
         for t in range(m):
-            kr, ks, kb, kt, fn_max, fs_max, mb_max, mt_max, l0, lever1, lever2 = \
+            # (the capacities are not needed here: criterion_and_energies takes the
+            # material's reciprocals)
+            kr, ks, kb, kt, _, _, _, _, l0, lever1, lever2 = \
                 beam_constants(a[14, t], a[15, t], a[16, t], a[17, t], a[18, t],
-                               a[19 + M_Y, t], a[19 + M_G, t], a[19 + M_C, t], a[19 + M_CT, t])
+                               a[_S_MAT, t], a[_S_MAT + 1, t], 1.0, 1.0)
             (o[O_F0, t], o[O_F1, t], o[O_F2, t], o[O_M10, t], o[O_M11, t], o[O_M12, t],
              o[O_M20, t], o[O_M21, t], o[O_M22, t], fn, fs, mt, mb, scalar) = _beam_lane(
                  a, t, kr, ks, kb, kt, l0, lever1, lever2)
             o[O_SCALAR, t] = 1.0 if scalar else 0.0
-            # bond_failure_criterion and bond_strain_energy, written out for the lanes
-            o[O_CRIT, t] = fn / fn_max + mb / mb_max + fs / fs_max + mt / mt_max
-            o[O_E, t] = 0.5 * (fn * fn / kr + fs * fs / ks + mt * mt / kt + mb * mb / kb)
-            o[O_BEND, t] = 0.5 * mb * mb / kb
+            o[O_CRIT, t], o[O_E, t], o[O_BEND, t] = criterion_and_energies(
+                fn, fs, mt, mb, a[14, t], a[15, t], a[16, t], a[_S_MAT + 2, t],
+                a[_S_MAT + 3, t], a[_S_MAT + 4, t], a[_S_MAT + 5, t])
         esum = 0.0
         bsum = 0.0
         for t in range(m):

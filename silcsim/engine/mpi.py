@@ -68,7 +68,14 @@ from .state import (
     ST_BLOWUP,
     Contacts,
 )
-from .stepper import contacts_from_pairs, pick_rod_bonded, step_end, step_forces, step_start
+from .stepper import (
+    contacts_from_pairs,
+    intact_bonds,
+    pick_rod_bonded,
+    step_end,
+    step_forces,
+    step_start,
+)
 
 AXES = "xyz"
 AXIS_CHOICES = ("x", "y", "z", "xy", "xz", "yz", "xyz")
@@ -584,17 +591,23 @@ class ParallelSimulation(Simulation):
         rec = self._rec
         nb = len(self.bonds.i)
         clock = time.perf_counter
+        # the local bonds the steps compute: the intact ones, compacted as bonds break
+        act = intact_bonds(self.bonds, self.lbonds)
+        nbond = len(act)
         for _ in range(int(nsteps)):
             k = self.step
             t0 = clock()
             # the serial step's three stages (silcsim.engine.stepper) over this rank's
             # particles, bonds and pairs, with the communication between them
-            dyb, nbrk = step_start(k, self.bonds, self.walls, self.ball_state, self.prm,
-                                   self.iprm, self.lbonds, self.owner, self.rank)
+            dyb, nbrk, nbond = step_start(k, self.bonds, self.walls, self.ball_state,
+                                          self.prm, self.iprm, act, nbond, self.owner,
+                                          self.rank)
             if self.istate[IS_REBUILD]:
                 t1 = clock()
                 tm["compute"] += t1 - t0
                 self._rebuild(k)
+                act = intact_bonds(self.bonds, self.lbonds)
+                nbond = len(act)
                 t0 = clock()
                 tm["rebuild"] += t0 - t1
                 tm["rebuilds"] += 1
@@ -602,8 +615,9 @@ class ParallelSimulation(Simulation):
             if len(self._red_local) != len(self.owned) + 1:
                 self._red_local = np.empty((len(self.owned) + 1, RED_W))
             nred = step_forces(self.particles, self.bonds, self.contacts, self.walls,
-                               self.ball_state, self.prm, self.iprm, self.owned, self.lbonds,
-                               self.owner, self.rank, nbrk, record, self._red_local)
+                               self.ball_state, self.prm, self.iprm, self.owned,
+                               act[:nbond], self.owner, self.rank, nbrk, record,
+                               self._red_local)
             red = self._red_local[:nred]
             t1 = clock()
             reqs = self._ghost_start()

@@ -61,7 +61,7 @@ from .state import (
     Particles,
     Walls,
 )
-from .stepper import advance, pick_rod_bonded
+from .stepper import advance, intact_bonds, pick_rod_bonded
 
 SMALL_SYSTEM = 3000   # particles; below it `threads=0` runs on one thread
 
@@ -257,7 +257,7 @@ class Simulation:
     FIELDS = ("particles", "bonds", "contacts", "walls", "ball_state", "prm", "iprm",
               "istate", "step", "dt", "density", "skin", "materials", "bond_material", "rod",
               "ball", "platens", "record_every", "threads", "_rec", "_rec_chunks")
-    WORK_ARRAYS = ("_part_ids", "_bond_ids", "_owner", "_red")
+    WORK_ARRAYS = ("_part_ids", "_all_bonds", "_bond_ids", "_owner", "_red")
 
     def __init__(self, positions, radii, *, density=None, masses=None, bonds=None,
                  bond_material=None, materials=None, contact_material=None, dt=None,
@@ -318,7 +318,8 @@ class Simulation:
         reduction buffer (one block)."""
         n, nb = len(self.particles.r), len(self.bonds.i)
         self._part_ids = np.arange(n, dtype=np.int64)
-        self._bond_ids = np.arange(nb, dtype=np.int64)
+        self._all_bonds = np.arange(nb, dtype=np.int64)
+        self._bond_ids = self._all_bonds
         self._owner = np.zeros(n, dtype=np.int64)
         self._red = np.zeros((1, n + 2, RED_W))
 
@@ -363,6 +364,9 @@ class Simulation:
         self._set_threads()
         left = int(nsteps)
         while left > 0:
+            # the bonds the steps compute: the intact ones (a function of the state
+            # alone, so a resumed or chunked run computes the same blocks)
+            self._bond_ids = intact_bonds(self.bonds, self._all_bonds)
             status, done, nrec, C = advance(self.particles, self.bonds, self.contacts,
                                             self.walls, self.ball_state, self.prm, self.iprm,
                                             self.istate, self.step, left, self._rec,

@@ -169,31 +169,66 @@ def kinematic_ball_step(k, ramp_steps, v0, dt):
     return f * v0 * dt
 
 # --- stage 1 -----------------------------------------------------------------------------
+@njit(cache=True)
+def _zero_bond(b, load, crit, benergy, bbend):
+    """A broken bond loads nothing: its row and its recorded values are zero."""
+    for q in range(load.shape[1]):
+        load[b, q] = 0.0
+    crit[b] = 0.0
+    benergy[b] = 0.0
+    bbend[b] = 0.0
+
+
+@njit(cache=True)
+def intact_bonds(B, bond_ids):
+    """The intact bonds of `bond_ids`, in order: the bonds a step computes (a broken one
+    stays out of the kernels; its row, zeroed here, is what the gather adds)."""
+    keep = np.empty(len(bond_ids), dtype=np.int64)
+    m = 0
+    for s in range(len(bond_ids)):
+        b = bond_ids[s]
+        if B.alive[b]:
+            keep[m] = b
+            m += 1
+        else:
+            _zero_bond(b, B.load, B.crit, B.energy, B.bend)
+    return keep[:m].copy()
+
+
 @njit(cache=True, parallel=True)
 def remove_failed_bonds(k, B, bond_ids, owner, me):
     """Bonds whose criterion exceeded 1 in the previous step are removed at the start of
-    step k (SPEC 3.2). Returns how many of them have their first particle owned by `me`."""
+    step k (SPEC 3.2), their rows zeroed. Returns (how many of them have their first
+    particle owned by `me`, how many there were)."""
     nb = len(bond_ids)
     nch = (nb + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
     cnt = np.zeros(max(nch, 1), dtype=np.int64)
+    tot = np.zeros(max(nch, 1), dtype=np.int64)
+    # arrays out of the named tuple first: numba drops writes through its fields in prange
     alive, brk, bi = B.alive, B.break_step, B.i
+    load, crit, benergy, bbend = B.load, B.crit, B.energy, B.bend
     for c in prange(nch):
         m = 0
+        t = 0
         for s in range(c * PARTICLE_CHUNK, min(nb, (c + 1) * PARTICLE_CHUNK)):
             b = bond_ids[s]
             if alive[b] == BOND_FAILING:
                 alive[b] = BOND_BROKEN
                 brk[b] = k
+                _zero_bond(b, load, crit, benergy, bbend)
+                t += 1
                 if owner[bi[b]] == me:
                     m += 1
         cnt[c] = m
-    return cnt.sum()
+        tot[c] = t
+    return cnt.sum(), tot.sum()
 
 
 @njit(cache=True)
-def step_start(k, B, W, ball, prm, iprm, bond_ids, owner, me):
-    """Stage 1 of step k: the prescribed motions, then the bond removals.
-    Returns (ball displacement, bonds removed whose first particle is owned)."""
+def step_start(k, B, W, ball, prm, iprm, bond_ids, nbond, owner, me):
+    """Stage 1 of step k: the prescribed motions, then the bond removals; bond_ids[:nbond]
+    are the intact bonds computed here (kept so, in order, in place).
+    Returns (ball displacement, bonds removed whose first particle is owned, nbond)."""
     dt = prm[P_DT]
     dyb = 0.0
     if iprm[I_BALL_MODE] == BALL_KINEMATIC:
@@ -204,7 +239,16 @@ def step_start(k, B, W, ball, prm, iprm, bond_ids, owner, me):
     for wi in range(2):
         if W.wall_v[wi] != 0.0:
             W.wall_d[wi] += kinematic_ball_step(k, prm[P_WALL_RAMP], W.wall_v[wi], dt)
-    return dyb, remove_failed_bonds(k, B, bond_ids, owner, me)
+    nbrk, removed = remove_failed_bonds(k, B, bond_ids[:nbond], owner, me)
+    if removed > 0:
+        m = 0
+        for s in range(nbond):
+            b = bond_ids[s]
+            if B.alive[b]:
+                bond_ids[m] = b
+                m += 1
+        nbond = m
+    return dyb, nbrk, nbond
 
 
 @njit(cache=True)
@@ -525,16 +569,18 @@ def step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
 def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, nrec,
             part_ids, bond_ids, owner, red):
     """Run up to nsteps steps from global step index step0 over all particles (the three
-    stages back to back; red is the (1, N + 2, RED_W) reduction buffer).
+    stages back to back; bond_ids: the intact bonds, `intact_bonds`, compacted in place
+    as bonds break; red is the (1, N + 2, RED_W) reduction buffer).
 
     Returns (status, steps_done, nrec, C): C is the (possibly rebuilt) contact list.
     Stops early when the record buffer is full or the run blows up.
     """
     nb = len(B.i)
     blk = red[0, 1:]
+    nbond = len(bond_ids)
     for s in range(nsteps):
         k = step0 + s
-        dyb, nbrk = step_start(k, B, W, ball, prm, iprm, bond_ids, owner, 0)
+        dyb, nbrk, nbond = step_start(k, B, W, ball, prm, iprm, bond_ids, nbond, owner, 0)
         if istate[IS_REBUILD]:
             if iprm[I_CONTACTS] != 0:
                 C = rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C)
@@ -545,8 +591,8 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
             istate[IS_REBUILD] = 0
             istate[IS_NREBUILD] += 1
         record = k % rec_every == 0
-        red[0, 0, 0] = step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, 0,
-                                   nbrk, record, blk)
+        red[0, 0, 0] = step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids[:nbond],
+                                   owner, 0, nbrk, record, blk)
         status, nrec = step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every,
                                 dyb, nb)
         if status == ST_BLOWUP:
