@@ -329,29 +329,37 @@ def _beam_lane(a, t, kr, ks, kb, kt, l0, lever1, lever2):
     Mst0 = n0 * -fst if has else 0.0
     Mst1 = n1 * -fst if has else 0.0
     Mst2 = n2 * -fst if has else 0.0
-    # qm: the shortest arc from z onto u (its z component is 0)
+    # qm: the shortest arc from z onto u; its z component is 0, so the terms of
+    # rotation_matrix and of the Hamilton products below that carry it (exact zeros)
+    # are left out: the same values
     w1 = 1.0 + u2
     inv = 1.0 / math.sqrt(w1 * w1 + u0 * u0 + u1 * u1)
     mw = w1 * inv
     mx = -u1 * inv
     my = u0 * inv
-    mz = 0.0 * inv
     # colK: the bond-local axis K in body frame 1 (column K of R(qm))
-    col00, col10, col20, col01, col11, col21, col02, col12, col22 = \
-        rotation_matrix(mw, mx, my, mz)
+    col00 = 1.0 - 2.0 * (my * my)
+    col10 = 2.0 * (mx * my)
+    col20 = 2.0 * (mw * my)
+    col01 = 2.0 * (mx * my)
+    col11 = 1.0 - 2.0 * (mx * mx)
+    col21 = 2.0 * (-(mw * mx))
+    col02 = 2.0 * (-(mw * my))
+    col12 = 2.0 * (mw * mx)
+    col22 = 1.0 - 2.0 * (mx * mx + my * my)
     # q_loc = qm^-1 (q1^-1 q2) qm, Hamilton products written out as vec.qmul
     e0 = qw * pw - (-qx) * px - (-qy) * py - (-qz) * pz
     e1 = qw * px + (-qx) * pw + (-qy) * pz - (-qz) * py
     e2 = qw * py - (-qx) * pz + (-qy) * pw + (-qz) * px
     e3 = qw * pz + (-qx) * py - (-qy) * px + (-qz) * pw
-    f0 = mw * e0 - (-mx) * e1 - (-my) * e2 - (-mz) * e3
-    f1 = mw * e1 + (-mx) * e0 + (-my) * e3 - (-mz) * e2
-    f2 = mw * e2 - (-mx) * e3 + (-my) * e0 + (-mz) * e1
-    f3 = mw * e3 + (-mx) * e2 - (-my) * e1 + (-mz) * e0
-    w = f0 * mw - f1 * mx - f2 * my - f3 * mz
-    x = f0 * mx + f1 * mw + f2 * mz - f3 * my
-    y = f0 * my - f1 * mz + f2 * mw + f3 * mx
-    z = f0 * mz + f1 * my - f2 * mx + f3 * mw
+    f0 = mw * e0 - (-mx) * e1 - (-my) * e2
+    f1 = mw * e1 + (-mx) * e0 + (-my) * e3
+    f2 = mw * e2 - (-mx) * e3 + (-my) * e0
+    f3 = mw * e3 + (-mx) * e2 - (-my) * e1
+    w = f0 * mw - f1 * mx - f2 * my
+    x = f0 * mx + f1 * mw - f3 * my
+    y = f0 * my + f2 * mw + f3 * mx
+    z = f1 * my - f2 * mx + f3 * mw
     small = small or not has
     small = small and w > 0.0 and abs(z) < SERIES_MAX * w
     psi = 2.0 * _atan_small(z / w)
