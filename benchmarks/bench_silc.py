@@ -4,7 +4,8 @@ side by side on one machine).
 
     python benchmarks/bench_silc.py --json                  # silcsim only
     python benchmarks/bench_silc.py --esys --json           # + ESyS-Particle, the ratio
-    python benchmarks/bench_silc.py --resolution 0.032 --esys --json   # thesis resolution
+    python benchmarks/bench_silc.py --resolution 0.032 --esys --esys-steps 2000 --json
+                                            # thesis resolution, ESyS timed on 2,000 steps
 
 The specimen is the ESyS-packed 10 mm cylinder carried in tests/data/esys (5,126 spheres,
 Rmax 0.64 mm) with configs/esys-reference.yaml (ESyS's rod behaviour, kinematic ball,
@@ -23,6 +24,7 @@ import json
 import math
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -72,13 +74,15 @@ def run_silcsim(cfg, out: Path):
     return row, wall
 
 
-def run_esys(cfg, row, geo: Path, r_min: float, r_max: float, folder: Path):
+def run_esys(cfg, row, geo: Path, r_min: float, r_max: float, folder: Path,
+             max_steps: int = 0):
     from silcsim.specimen.geo import read_geo
     m, b = cfg["material"], cfg["ball"]
     s = read_geo(geo)
     # the ball starts `gap` above the highest sphere surface (SPEC 3.5), as in silcsim
     ball_y0 = float((s.positions[:, 1] + s.radii).max()) + b["radius"] + b["gap"]
-    case = dict(geo=str(geo), steps=int(row["steps"]), dt=float(row["dt_ms"]),
+    steps = int(row["steps"]) if max_steps <= 0 else min(int(row["steps"]), max_steps)
+    case = dict(geo=str(geo), steps=steps, dt=float(row["dt_ms"]),
                 r_min=r_min, r_max=r_max, skin=cfg["run"]["skin_factor"] * r_min,
                 density=m["density"], youngs_modulus=m["youngs_modulus"],
                 poisson_ratio=m["poisson_ratio"], cohesion=m["cohesion"],
@@ -119,6 +123,13 @@ def main(argv=None):
                     help="fixed: 0.35 ms after contact, as ESyS ran; adaptive: silcsim's "
                          "default stop rule")
     ap.add_argument("--threads", type=int, default=0, help="silcsim threads (0: all cores)")
+    ap.add_argument("--esys-steps", type=int, default=0,
+                    help="time ESyS over its first N steps only and extrapolate its whole "
+                         "test from that rate (reported as esys_estimated_wall_s; for the "
+                         "thesis resolution, where ESyS needs hours)")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="alternate silcsim and ESyS this many times (this VM drifts by "
+                         "2-3x within minutes): medians, and the ratio of each round")
     ap.add_argument("--keep", type=Path, default=None, help="keep the run folders here")
     ap.add_argument("--json", action="store_true", help="print one JSON object (last line)")
     a = ap.parse_args(argv)
@@ -132,7 +143,16 @@ def main(argv=None):
     else:
         geo, r_min, r_max = GEO, 0.16, 0.64
     cfg = silcsim_config(geo, r_min, r_max, a.stop, a.threads)
-    row, wall = run_silcsim(cfg, folder / "silcsim")
+    walls, rows, esys_runs = [], [], []
+    for k in range(max(1, a.rounds)):
+        row, wall = run_silcsim(cfg, folder / f"silcsim{k}")
+        walls.append(wall)
+        rows.append(float(row["wall_time_s"]))
+        if a.esys:
+            esys_runs.append(run_esys(cfg, row, geo, r_min, r_max, folder / f"esys{k}",
+                                      a.esys_steps))
+    wall = statistics.median(walls)
+    row["wall_time_s"] = statistics.median(rows)
     import numba
     n = int(row["n_particles"])
     steps = int(row["steps"])
@@ -145,11 +165,24 @@ def main(argv=None):
                broken_bonds_end_pct=float(row["broken_bonds_end_pct"]),
                free_flight_share=1.0 - integrated / steps)
     if a.esys:
-        ewall, einner, epeak = run_esys(cfg, row, geo, r_min, r_max, folder / "esys")
-        out.update(esys_wall_s=ewall, esys_run_wall_s=einner,
-                   esys_particle_steps_per_s=n * steps / einner, esys_peak_rod_force_N=epeak,
-                   ratio=ewall / wall, ratio_per_step=(n * integrated / float(
-                       row["wall_time_s"])) / (n * steps / einner))
+        ewall = statistics.median(e[0] for e in esys_runs)
+        einner = statistics.median(e[1] for e in esys_runs)
+        epeak = esys_runs[0][2]
+        if len(esys_runs) > 1:
+            out.update(rounds_silcsim_wall_s=walls, rounds_esys_wall_s=[e[0] for e in esys_runs],
+                       rounds_ratio=[e[0] / w for e, w in zip(esys_runs, walls)])
+        esteps = steps if a.esys_steps <= 0 else min(steps, a.esys_steps)
+        rate = n * esteps / einner
+        per_step = (n * integrated / float(row["wall_time_s"])) / rate
+        if esteps == steps:
+            out.update(esys_wall_s=ewall, esys_run_wall_s=einner,
+                       esys_particle_steps_per_s=rate, esys_peak_rod_force_N=epeak,
+                       ratio=ewall / wall, ratio_per_step=per_step)
+        else:   # its first esteps steps timed; the whole test at that rate (an estimate)
+            est = einner * steps / esteps
+            out.update(esys_steps_timed=esteps, esys_run_wall_s=einner,
+                       esys_particle_steps_per_s=rate, esys_estimated_wall_s=est,
+                       ratio_estimated=est / wall, ratio_per_step=per_step)
     if a.keep is None:
         shutil.rmtree(folder, ignore_errors=True)
     if a.json:
