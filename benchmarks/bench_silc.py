@@ -54,7 +54,7 @@ def pack_geo(resolution: float, folder: Path):
     from silcsim.specimen import build_specimen
     from silcsim.specimen.geo import write_geo
     cfg = load_config(CONFIG, [f"specimen.resolution={resolution}"])
-    spec = build_specimen(cfg)
+    spec = build_specimen(cfg["specimen"])
     geo = folder / f"silc_{resolution:g}.geo"
     write_geo(spec, geo)
     s = cfg["specimen"]
