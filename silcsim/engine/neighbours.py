@@ -154,8 +154,8 @@ def build_pairs(x, r, skin, rmax):
         for g in range(nchunk):
             c0 = g * _CELL_CHUNK
             npart = start[min(ncell, c0 + _CELL_CHUNK)] - start[c0]
-            while cnt[g] > need * npart:
-                need += 1
+            if cnt[g] > need * npart:
+                need = -(-cnt[g] // npart)
         if need == per:
             break
         per = need

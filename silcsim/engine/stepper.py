@@ -180,19 +180,26 @@ def _zero_bond(b, load, crit, benergy, bbend):
 
 
 @njit(cache=True)
+def _keep_intact(bond_ids, n, alive):
+    """Compact bond_ids[:n] in place, in order, to its intact bonds; returns their number."""
+    m = 0
+    for s in range(n):
+        b = bond_ids[s]
+        if alive[b]:
+            bond_ids[m] = b
+            m += 1
+    return m
+
+
+@njit(cache=True)
 def intact_bonds(B, bond_ids):
     """The intact bonds of `bond_ids`, in order: the bonds a step computes (a broken one
     stays out of the kernels; its row, zeroed here, is what the gather adds)."""
-    keep = np.empty(len(bond_ids), dtype=np.int64)
-    m = 0
-    for s in range(len(bond_ids)):
-        b = bond_ids[s]
-        if B.alive[b]:
-            keep[m] = b
-            m += 1
-        else:
+    for b in bond_ids:
+        if not B.alive[b]:
             _zero_bond(b, B.load, B.crit, B.energy, B.bend)
-    return keep[:m].copy()
+    keep = bond_ids.copy()
+    return keep[:_keep_intact(keep, len(keep), B.alive)].copy()
 
 
 @njit(cache=True, parallel=True)
@@ -241,13 +248,7 @@ def step_start(k, B, W, ball, prm, iprm, bond_ids, nbond, owner, me):
             W.wall_d[wi] += kinematic_ball_step(k, prm[P_WALL_RAMP], W.wall_v[wi], dt)
     nbrk, removed = remove_failed_bonds(k, B, bond_ids[:nbond], owner, me)
     if removed > 0:
-        m = 0
-        for s in range(nbond):
-            b = bond_ids[s]
-            if B.alive[b]:
-                bond_ids[m] = b
-                m += 1
-        nbond = m
+        nbond = _keep_intact(bond_ids, nbond, B.alive)
     return dyb, nbrk, nbond
 
 
