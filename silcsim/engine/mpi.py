@@ -53,9 +53,10 @@ import numpy as np
 from numba import njit
 
 from ..errors import SimulationError
-from .neighbours import adjacency, build_pairs
+from .neighbours import build_pairs
 from .simulation import SMALL_SYSTEM, Simulation
 from .state import (
+    I_CONTACT_DELAY,
     I_CONTACTS,
     I_ROD_REBOND,
     IS_NREBUILD,
@@ -71,6 +72,7 @@ from .state import (
 from .stepper import (
     contacts_from_pairs,
     intact_bonds,
+    new_contacts,
     pick_rod_bonded,
     step_end,
     step_forces,
@@ -276,14 +278,14 @@ def _needed_ghosts(n, is_owned, owned, ci, cj, bptr, bidx, bside, bi, bj, alive)
     return np.nonzero(need)[0]
 
 
-def contact_list(n, ci, cj, bond, T, energy, load, live, x_build) -> Contacts:
+def contact_list(n, ci, cj, bond, T, energy, load, live, x_build, alive, delay) -> Contacts:
     """A contact list (sorted pairs, with their loads and live flags) and its CSR."""
     c = np.ascontiguousarray
-    ci, cj = c(ci, dtype=np.int64), c(cj, dtype=np.int64)
-    ptr, idx, side = adjacency(n, ci, cj)
-    return Contacts(ci, cj, c(bond, dtype=np.int64), c(T, dtype=np.float64),
-                    c(load, dtype=np.float64).reshape(-1, N_LOAD), c(live, dtype=np.uint8),
-                    c(energy, dtype=np.float64), ptr, idx, side, x_build)
+    return new_contacts(n, c(ci, dtype=np.int64), c(cj, dtype=np.int64),
+                        c(bond, dtype=np.int64), c(T, dtype=np.float64),
+                        c(load, dtype=np.float64).reshape(-1, N_LOAD),
+                        c(live, dtype=np.uint8), c(energy, dtype=np.float64), x_build, alive,
+                        bool(delay))
 
 
 def _state_sends(P, ids, dest) -> dict:
@@ -373,7 +375,8 @@ class ParallelSimulation(Simulation):
             keep = np.nonzero(self.is_owned[C.i] | self.is_owned[C.j])[0]
             self.contacts = contact_list(n, C.i[keep], C.j[keep], C.bond[keep], C.T[keep],
                                          C.energy[keep], C.load[keep], C.live[keep],
-                                         C.x_build)
+                                         C.x_build, self.bonds.alive,
+                                         self.iprm[I_CONTACT_DELAY])
         self._sync_from = self.step
         self._set_lists()
         self._distributed = True
@@ -551,7 +554,8 @@ class ParallelSimulation(Simulation):
                 o = np.lexsort((aj, ai))
                 oi, oj, oT = (np.ascontiguousarray(ai[o]), np.ascontiguousarray(aj[o]),
                               np.ascontiguousarray(aT[o]))
-            self.contacts = contacts_from_pairs(P.x, ci, cj, oi, oj, oT, B)
+            self.contacts = contacts_from_pairs(P.x, ci, cj, oi, oj, oT, B,
+                                                self.iprm[I_CONTACT_DELAY] != 0)
         else:
             C.x_build[:, :] = P.x
         if self.iprm[I_ROD_REBOND]:
@@ -599,7 +603,8 @@ class ParallelSimulation(Simulation):
             t0 = clock()
             # the serial step's three stages (silcsim.engine.stepper) over this rank's
             # particles, bonds and pairs, with the communication between them
-            dyb, nbrk, nbond = step_start(k, self.bonds, self.walls, self.ball_state,
+            dyb, nbrk, nbond = step_start(k, self.bonds, self.contacts, self.walls,
+                                          self.ball_state,
                                           self.prm, self.iprm, act, nbond, self.owner,
                                           self.rank)
             if self.istate[IS_REBUILD]:
@@ -684,7 +689,8 @@ class ParallelSimulation(Simulation):
         self.contacts = contact_list(len(P.r), allc[:, 0].astype(np.int64),
                                      allc[:, 1].astype(np.int64), allc[:, 2].astype(np.int64),
                                      allc[:, 3:6], allc[:, 6], allc[:, 8:8 + N_LOAD],
-                                     allc[:, 7].astype(np.uint8), xb)
+                                     allc[:, 7].astype(np.uint8), xb, B.alive,
+                                     self.iprm[I_CONTACT_DELAY])
         self._distributed = False
 
     def save_checkpoint(self, path) -> None:

@@ -22,7 +22,7 @@ from numba import njit, prange
 
 from .bonds import BOND_LANES, bond_forces
 from .contacts import PAIR_CHUNK, contact_forces
-from .neighbours import adjacency, build_pairs, carry_history, find_pair_bonds
+from .neighbours import build_pairs, carry_history, find_pair_bonds
 from .state import (
     B_FX,
     B_FY,
@@ -232,9 +232,10 @@ def remove_failed_bonds(k, B, bond_ids, owner, me):
 
 
 @njit(cache=True)
-def step_start(k, B, W, ball, prm, iprm, bond_ids, nbond, owner, me):
+def step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, me):
     """Stage 1 of step k: the prescribed motions, then the bond removals; bond_ids[:nbond]
-    are the intact bonds computed here (kept so, in order, in place).
+    are the intact bonds computed here (kept so, in order, in place), and the pairs of
+    removed bonds join the contact CSR (unless contacts wait for the next rebuild).
     Returns (ball displacement, bonds removed whose first particle is owned, nbond)."""
     dt = prm[P_DT]
     dyb = 0.0
@@ -249,11 +250,54 @@ def step_start(k, B, W, ball, prm, iprm, bond_ids, nbond, owner, me):
     nbrk, removed = remove_failed_bonds(k, B, bond_ids[:nbond], owner, me)
     if removed > 0:
         nbond = _keep_intact(bond_ids, nbond, B.alive)
+        if iprm[I_CONTACTS] != 0 and iprm[I_CONTACT_DELAY] == 0:
+            contact_csr(C.i, C.j, C.bond, B.alive, False, C.ptr, C.idx, C.side)
     return dyb, nbrk, nbond
 
 
 @njit(cache=True)
-def contacts_from_pairs(x, ci, cj, old_i, old_j, old_T, B):
+def contact_csr(ci, cj, cbond, alive, delay, ptr, idx, side):
+    """The per-particle CSR (in place: ptr, and idx/side sized for every pair) of the
+    pairs that can touch: no bond, or (unless `delay`) a broken one. Most candidate
+    pairs of a specimen are bonded (~90 %), so the gather does not walk them; a pair
+    enters when its bond is removed (step_start). Entries per particle in pair order."""
+    n = len(ptr) - 1
+    ptr[:] = 0
+    for p in range(len(ci)):
+        b = cbond[p]
+        if b < 0 or not (delay or alive[b]):
+            ptr[ci[p] + 1] += 1
+            ptr[cj[p] + 1] += 1
+    for i in range(n):
+        ptr[i + 1] += ptr[i]
+    fill = ptr[:-1].copy()
+    for p in range(len(ci)):
+        b = cbond[p]
+        if b < 0 or not (delay or alive[b]):
+            a = ci[p]
+            idx[fill[a]] = p
+            side[fill[a]] = 0
+            fill[a] += 1
+            a = cj[p]
+            idx[fill[a]] = p
+            side[fill[a]] = 1
+            fill[a] += 1
+
+
+@njit(cache=True)
+def new_contacts(n, ci, cj, cbond, T, load, live, energy, x_build, alive, delay):
+    """A Contacts of the sorted pairs (ci, cj) with their state and the CSR of the
+    pairs that can touch (contact_csr)."""
+    k = len(ci)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    idx = np.zeros(2 * k, dtype=np.int64)
+    side = np.zeros(2 * k, dtype=np.int8)
+    contact_csr(ci, cj, cbond, alive, delay, ptr, idx, side)
+    return Contacts(ci, cj, cbond, T, load, live, energy, ptr, idx, side, x_build)
+
+
+@njit(cache=True)
+def contacts_from_pairs(x, ci, cj, old_i, old_j, old_T, B, delay):
     """The contact list of the candidate pairs (ci, cj) (sorted by (i, j)): tangential
     history carried over from the old sorted list, the intact bond of each pair, CSR."""
     T = carry_history(old_i, old_j, old_T, ci, cj)
@@ -261,17 +305,16 @@ def contacts_from_pairs(x, ci, cj, old_i, old_j, old_T, B):
     for p in range(len(cbond)):
         if cbond[p] >= 0 and not B.alive[cbond[p]]:
             cbond[p] = -1
-    ptr, idx, side = adjacency(x.shape[0], ci, cj)
     k = len(ci)
-    return Contacts(ci, cj, cbond, T, np.zeros((k, N_LOAD)), np.zeros(k, dtype=np.uint8),
-                    np.zeros(k), ptr, idx, side, x.copy())
+    return new_contacts(x.shape[0], ci, cj, cbond, T, np.zeros((k, N_LOAD)),
+                        np.zeros(k, dtype=np.uint8), np.zeros(k), x.copy(), B.alive, delay)
 
 
 @njit(cache=True)
-def rebuild_contacts(x, r, skin, rmax, B, C):
+def rebuild_contacts(x, r, skin, rmax, B, C, delay):
     """New candidate-pair list of all particles (the serial neighbour rebuild)."""
     ci, cj = build_pairs(x, r, skin, rmax)
-    return contacts_from_pairs(x, ci, cj, C.i, C.j, C.T, B)
+    return contacts_from_pairs(x, ci, cj, C.i, C.j, C.T, B, delay)
 
 
 @njit(cache=True)
@@ -285,26 +328,22 @@ def pick_rod_bonded(x, ids, tagged, band, bonded):
 # --- stage 2 -----------------------------------------------------------------------------
 @njit(cache=True, inline="always")
 def gather_loads(lo, hi, idx, side, load, live, fx, fy, fz, mx, my, mz):
-    """Add the loads of CSR entries lo..hi-1 (only live pairs, unless live is None) to the
-    running sums, in entry order: +F and M1 where the particle is the pair's first,
-    -F and M2 where it is the second."""
+    """Add the loads of CSR entries lo..hi-1 whose `live` flag is set (touching pairs,
+    intact bonds) to the running sums, in entry order: +F and M1 where the particle is
+    the pair's first (side 0), -F and M2 where it is the second. Branch-free in the
+    side (unpredictable from entry to entry); -1.0 * f is exact, so the sums are
+    those of += and -=."""
     for s in range(lo, hi):
         p = idx[s]
-        if live is None or live[p]:
-            if side[s] == 0:
-                fx += load[p, L_F]
-                fy += load[p, L_F + 1]
-                fz += load[p, L_F + 2]
-                mx += load[p, L_M1]
-                my += load[p, L_M1 + 1]
-                mz += load[p, L_M1 + 2]
-            else:
-                fx -= load[p, L_F]
-                fy -= load[p, L_F + 1]
-                fz -= load[p, L_F + 2]
-                mx += load[p, L_M2]
-                my += load[p, L_M2 + 1]
-                mz += load[p, L_M2 + 2]
+        if live[p]:
+            sg = 1.0 - 2.0 * side[s]
+            m = L_M1 + (L_M2 - L_M1) * side[s]
+            fx += sg * load[p, L_F]
+            fy += sg * load[p, L_F + 1]
+            fz += sg * load[p, L_F + 2]
+            mx += load[p, m]
+            my += load[p, m + 1]
+            mz += load[p, m + 2]
     return fx, fy, fz, mx, my, mz
 
 
@@ -316,7 +355,7 @@ def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, 
     force and energy, ball force and energy, top platen force) and its kinetic,
     rotational and gravity energies and squared displacement since the last build."""
     fx, fy, fz, mx, my, mz = gather_loads(B.ptr[i], B.ptr[i + 1], B.idx, B.side, B.load,
-                                          None, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                                          B.alive, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if use_contacts:
         fx, fy, fz, mx, my, mz = gather_loads(C.ptr[i], C.ptr[i + 1], C.idx, C.side, C.load,
                                               C.live, fx, fy, fz, mx, my, mz)
@@ -581,10 +620,11 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
     nbond = len(bond_ids)
     for s in range(nsteps):
         k = step0 + s
-        dyb, nbrk, nbond = step_start(k, B, W, ball, prm, iprm, bond_ids, nbond, owner, 0)
+        dyb, nbrk, nbond = step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, 0)
         if istate[IS_REBUILD]:
             if iprm[I_CONTACTS] != 0:
-                C = rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C)
+                C = rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C,
+                                     iprm[I_CONTACT_DELAY] != 0)
             else:
                 C.x_build[:, :] = P.x
             if iprm[I_ROD_REBOND]:
