@@ -184,7 +184,7 @@ def model(a) -> dict:
     own = sim._owner
     ep = np.zeros((len(B.i) // BOND_LANES + 1, 2))
     t_b = _timed(bond_forces, sim._bond_ids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm,
-                 B.alive, B.load, B.crit, B.energy, B.bend, True, own, 0, ep)
+                 B.alive, B.load, B.crit, B.energy, B.bend, True, True, own, 0, ep)
     T = C.T.copy()
     cp = np.zeros((len(C.i) // PAIR_CHUNK + 1, 2))
     t_c = _timed(contact_forces, P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive, False, T, Y,

@@ -57,7 +57,7 @@ def profile(sim, reps):
 
     def bonds(record=False):
         bond_forces(bids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive, B.load,
-                    B.crit, B.energy, B.bend, record, owner, 0, epart)
+                    B.crit, B.energy, B.bend, record, record, owner, 0, epart)
 
     T = C.T.copy()    # the timed calls update their own copy of the springs
 

@@ -420,19 +420,36 @@ _S_MAT = 19            # Y, G (the stiffnesses) and 1/Y, 1/G, 1/C, 1/CT from her
 _N_OUT = 13
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _lane_outputs(a, t, o, Y, G, iY, iG, iC, iCT):
+    """Lane t of a block: beam_constants, _beam_lane and criterion_and_energies into
+    o[:, t], for a bond of material (Y, G) with reciprocals iY, iG, iC, iCT."""
+    # (the capacities are not needed here: criterion_and_energies takes the material's
+    # reciprocals)
+    kr, ks, kb, kt, _, _, _, _, l0, lever1, lever2 = \
+        beam_constants(a[14, t], a[15, t], a[16, t], a[17, t], a[18, t], Y, G, 1.0, 1.0)
+    (o[O_F0, t], o[O_F1, t], o[O_F2, t], o[O_M10, t], o[O_M11, t], o[O_M12, t],
+     o[O_M20, t], o[O_M21, t], o[O_M22, t], fn, fs, mt, mb, scalar) = _beam_lane(
+         a, t, kr, ks, kb, kt, l0, lever1, lever2)
+    o[O_SCALAR, t] = 1.0 if scalar else 0.0
+    o[O_CRIT, t], o[O_E, t], o[O_BEND, t] = criterion_and_energies(
+        fn, fs, mt, mb, a[14, t], a[15, t], a[16, t], iY, iG, iC, iCT)
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy, bbend,
-                record, owner, me, epart):
+                record, fields, owner, me, epart):
     """Forces, moments and failure criteria of the bonds `ids` (SPEC 3.2), into their rows
     of `load` (race-free, gathered per particle in a fixed order); bonds whose criterion
     exceeds 1 are marked BOND_FAILING (removed at the start of the next step).
 
     Blocks of BOND_LANES bonds: gather their inputs into contiguous lanes, evaluate all
     lanes branch-free (vectorised), recompute the few large-angle or broken bonds with
-    the exact scalar function, scatter. With `record`, also the per-bond energies
-    (benergy: ESyS's stored energy; bbend: mb^2/2kb, the part of the bending work it
-    leaves out) and the criteria (crit), and per block their sums over bonds whose first
-    particle has owner `me` (epart[block] = (energy, bend)).
+    the exact scalar function, scatter. With `record`, per block the sums of the bond
+    energies (ESyS's stored energy, and mb^2/2kb: the part of the bending work it leaves
+    out) over bonds whose first particle has owner `me` (epart[block] = (energy, bend));
+    with `fields` also the per-bond values crit, benergy and bbend (the kernels write
+    them on the last step of a run only: nothing inside a step reads them).
     """
     nb = len(ids)
     nblk = (nb + BOND_LANES - 1) // BOND_LANES
@@ -451,6 +468,10 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
         m = min(nb, lo + BOND_LANES) - lo
         a = np.empty((_N_IN, BOND_LANES))
         o = np.empty((_N_OUT, BOND_LANES))
+        sc = np.empty(BOND_LANES, dtype=np.int64)
+        mine = np.empty(BOND_LANES, dtype=np.bool_)
+        m0 = mat[ids[lo]]
+        mixed = False
         for t in range(m):
             b = ids[lo + t]
             i = bi[b]
@@ -462,42 +483,59 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
             for k in range(4):
                 a[6 + k, t] = q[i, k]
                 a[10 + k, t] = q[j, k]
-            for k in range(_N_IN - _S_MAT):
-                a[_S_MAT + k, t] = mrow[mat[b], k]
             a[17, t] = r[i]
             a[18, t] = r[j]
+            mixed |= mat[b] != m0
+            mine[t] = owner[i] == me
+        if mixed:
+            # the block's bonds are of several materials: their values per lane
+            for t in range(m):
+                for k in range(_N_IN - _S_MAT):
+                    a[_S_MAT + k, t] = mrow[mat[ids[lo + t]], k]
+            for t in range(m):
+                _lane_outputs(a, t, o, a[_S_MAT, t], a[_S_MAT + 1, t], a[_S_MAT + 2, t],
+                              a[_S_MAT + 3, t], a[_S_MAT + 4, t], a[_S_MAT + 5, t])
+        else:
+            # one material (the usual case): its values for every lane, unstaged
+            Y, G, iY, iG, iC, iCT = (mrow[m0, 0], mrow[m0, 1], mrow[m0, 2], mrow[m0, 3],
+                                     mrow[m0, 4], mrow[m0, 5])
+            for t in range(m):
+                _lane_outputs(a, t, o, Y, G, iY, iG, iC, iCT)
+        # the lanes' rows stored as they are, then the few lanes the vector path does
+        # not cover (large angles, broken bonds) recomputed over them by the scalar
+        # function, whose values go back into the lanes' outputs: no branch in the stores
+        nsc = 0
         for t in range(m):
-            # (the capacities are not needed here: criterion_and_energies takes the
-            # material's reciprocals)
-            kr, ks, kb, kt, _, _, _, _, l0, lever1, lever2 = \
-                beam_constants(a[14, t], a[15, t], a[16, t], a[17, t], a[18, t],
-                               a[_S_MAT, t], a[_S_MAT + 1, t], 1.0, 1.0)
-            (o[O_F0, t], o[O_F1, t], o[O_F2, t], o[O_M10, t], o[O_M11, t], o[O_M12, t],
-             o[O_M20, t], o[O_M21, t], o[O_M22, t], fn, fs, mt, mb, scalar) = _beam_lane(
-                 a, t, kr, ks, kb, kt, l0, lever1, lever2)
-            o[O_SCALAR, t] = 1.0 if scalar else 0.0
-            o[O_CRIT, t], o[O_E, t], o[O_BEND, t] = criterion_and_energies(
-                fn, fs, mt, mb, a[14, t], a[15, t], a[16, t], a[_S_MAT + 2, t],
-                a[_S_MAT + 3, t], a[_S_MAT + 4, t], a[_S_MAT + 5, t])
-        esum = 0.0
-        bsum = 0.0
+            if o[O_SCALAR, t] != 0.0 or not alive[ids[lo + t]]:
+                o[O_CRIT, t] = 0.0
+                sc[nsc] = t
+                nsc += 1
         for t in range(m):
             b = ids[lo + t]
-            if o[O_SCALAR, t] != 0.0 or not alive[b]:
-                bond_step(b, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy,
-                          bbend)
-            else:
-                for k in range(9):
-                    load[b, k] = o[O_F0 + k, t]
-                if o[O_CRIT, t] > 1.0:
-                    alive[b] = BOND_FAILING
-                if record:
-                    crit[b] = o[O_CRIT, t]
-                    benergy[b] = o[O_E, t]
-                    bbend[b] = o[O_BEND, t]
-            if record and owner[bi[b]] == me:
-                esum += benergy[b]
-                bsum += bbend[b]
+            for k in range(9):
+                load[b, k] = o[O_F0 + k, t]
+            if o[O_CRIT, t] > 1.0:
+                alive[b] = BOND_FAILING
+        for u in range(nsc):
+            t = sc[u]
+            b = ids[lo + t]
+            bond_step(b, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy,
+                      bbend)
+            o[O_CRIT, t] = crit[b]
+            o[O_E, t] = benergy[b]
+            o[O_BEND, t] = bbend[b]
+        if fields:
+            for t in range(m):
+                b = ids[lo + t]
+                crit[b] = o[O_CRIT, t]
+                benergy[b] = o[O_E, t]
+                bbend[b] = o[O_BEND, t]
         if record:
+            esum = 0.0
+            bsum = 0.0
+            for t in range(m):
+                if mine[t]:
+                    esum += o[O_E, t]
+                    bsum += o[O_BEND, t]
             epart[blk, 0] = esum
             epart[blk, 1] = bsum

@@ -598,7 +598,7 @@ class ParallelSimulation(Simulation):
         # the local bonds the steps compute: the intact ones, compacted as bonds break
         act = intact_bonds(self.bonds, self.lbonds)
         nbond = len(act)
-        for _ in range(int(nsteps)):
+        for s in range(int(nsteps)):
             k = self.step
             t0 = clock()
             # the serial step's three stages (silcsim.engine.stepper) over this rank's
@@ -622,7 +622,7 @@ class ParallelSimulation(Simulation):
             nred = step_forces(self.particles, self.bonds, self.contacts, self.walls,
                                self.ball_state, self.prm, self.iprm, self.owned,
                                act[:nbond], self.owner, self.rank, nbrk, record,
-                               self._red_local)
+                               s == nsteps - 1, self._red_local)
             red = self._red_local[:nred]
             t1 = clock()
             reqs = self._ghost_start()

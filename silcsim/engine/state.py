@@ -27,9 +27,10 @@ class Bonds(NamedTuple):
     #                        constants follow from D, the radii and these (beam_constants)
     alive: np.ndarray      # (M,) uint8: BOND_BROKEN, BOND_INTACT, or BOND_FAILING (intact,
     #                        its criterion exceeded 1 this step: removed at the next start)
-    crit: np.ndarray       # (M,) failure criterion n + s of the last recorded step
-    energy: np.ndarray     # (M,) stored energy of the last step (ESyS's field, SPEC 3.2)
-    bend: np.ndarray       # (M,) mb^2/2kb: added to `energy` gives the work-consistent energy
+    crit: np.ndarray       # (M,) failure criterion n + s   } at the last step of the
+    energy: np.ndarray     # (M,) stored energy (ESyS's)    } last run (written then
+    bend: np.ndarray       # (M,) mb^2/2kb (+ energy: the   } only; the recorded
+    #                        work-consistent energy)      } channels hold their sums)
     break_step: np.ndarray  # (M,) int64 step at which the bond was removed, -1 intact
     load: np.ndarray       # (M,9) the bond's loads (world): force on i (-it on j),
     #                        moment on i, moment on j; written in bond order

@@ -488,16 +488,17 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out):
 
 @njit(cache=True)
 def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk, record,
-                out):
+                fields, out):
     """Stage 2: the loads of the bonds `bond_ids` and of the contact list, then the
     particles `part_ids`. Fills the reduction block `out` (len(part_ids) + 1 rows at
     least): out[0] the dense sums, out[1:nrows] the wall/ball rows in particle order.
     Returns nrows. With `record` the bond and contact energies are summed too (over
-    the bonds and pairs whose first particle has owner `me`)."""
+    the bonds and pairs whose first particle has owner `me`); with `fields` the bonds'
+    own criterion and energies are written (bond_forces)."""
     nbid = len(bond_ids)
     epart = np.zeros((max(1, (nbid + BOND_LANES - 1) // BOND_LANES), 2))
     bond_forces(bond_ids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive, B.load,
-                B.crit, B.energy, B.bend, record, owner, me, epart)
+                B.crit, B.energy, B.bend, record, fields, owner, me, epart)
     use_contacts = iprm[I_CONTACTS] != 0
     cpart = np.zeros((max(1, (len(C.i) + PAIR_CHUNK - 1) // PAIR_CHUNK), 2))
     if use_contacts:
@@ -633,7 +634,7 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
             istate[IS_NREBUILD] += 1
         record = k % rec_every == 0
         red[0, 0, 0] = step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids[:nbond],
-                                   owner, 0, nbrk, record, blk)
+                                   owner, 0, nbrk, record, s == nsteps - 1, blk)
         status, nrec = step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every,
                                 dyb, nb)
         if status == ST_BLOWUP:
