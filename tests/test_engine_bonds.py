@@ -461,3 +461,68 @@ def test_kernel_criterion_and_energies_equal_the_spec_forms():
         assert energy == pytest.approx(bond_strain_energy(fn, fs, mt, mb, kr, ks, kb, kt),
                                        rel=1e-14)
         assert bend == pytest.approx(0.5 * mb * mb / kb, rel=1e-14)
+
+
+def test_vector_lanes_equal_the_scalar_bond_bit_for_bit():
+    """bond_forces' vectorised lanes (the small-angle path) give the same bits as the
+    scalar brittle_beam_bond, for bonds in every direction (also near and exactly along
+    -z, where the lanes hand over), small and large deformations, and several materials;
+    and nearly every bond of an intact specimen stays in the lanes."""
+    from silcsim.engine.bonds import (
+        BOND_LANES,
+        FRAME_MIN,
+        _beam_lane,
+        beam_constants,
+        bond_forces,
+        brittle_beam_bond,
+        criterion_and_energies,
+        material_rows,
+    )
+
+    rng = np.random.default_rng(3)
+    m = 1000
+    r = rng.uniform(0.2, 0.6, 2 * m)
+    bi, bj = np.arange(0, 2 * m, 2), np.arange(1, 2 * m, 2)
+    u = np.array([random_unit(rng) for _ in range(m)])
+    u[:20] = [0.0, 0.0, -1.0]                                  # exactly along -z
+    u[20:60] = [random_unit(rng) * 1e-2 + [0.0, 0.0, -1.0] for _ in range(40)]
+    u[20:60] /= np.linalg.norm(u[20:60], axis=1)[:, None]       # near -z
+    g = np.array([random_quat(rng) for _ in range(m)])
+    D = np.array([rotmat(gk).T @ ((r[a] + r[b]) * uk) for gk, uk, a, b in zip(g, u, bi, bj)])
+    x = np.zeros((2 * m, 3))
+    q = np.zeros((2 * m, 4))
+    eps = np.where(np.arange(m) < 900, 1e-3, 5e-2)            # the last 100: large angles
+    for k in range(m):
+        x[bi[k]] = rng.normal(size=3)
+        x[bj[k]] = x[bi[k]] + (r[bi[k]] + r[bj[k]]) * u[k] + eps[k] * rng.normal(size=3)
+        q[bi[k]] = qmul(rotvec_quat(eps[k] * rng.normal(size=3)), g[k])
+        q[bj[k]] = qmul(rotvec_quat(eps[k] * rng.normal(size=3)), g[k])
+    mat = rng.integers(0, 2, m)
+    mat[:BOND_LANES] = 0                                         # one block of one material
+    rows = material_rows([2000.0, 5000.0], [0.25, 0.2], [30.0, 50.0], [1.0, 0.7])
+    alive = np.ones(m, dtype=np.uint8)
+    load = np.zeros((m, 9))
+    crit, energy, bend = np.zeros(m), np.zeros(m), np.zeros(m)
+    ep = np.zeros(((m + BOND_LANES - 1) // BOND_LANES, 2))
+    bond_forces(np.arange(m), x, q, r, bi, bj, D, mat, rows, alive, load, crit, energy, bend,
+                True, True, np.zeros(2 * m, dtype=np.int64), 0, ep)
+    in_lanes = np.zeros(m, dtype=bool)
+    for k in range(m):
+        Y, G, C, CT = rows[mat[k]]
+        kr, ks, kb, kt, _, _, _, _, l0, lv1, lv2 = beam_constants(*D[k], r[bi[k]], r[bj[k]],
+                                                                  Y, G, C, CT)
+        F, M1, M2, fn, fs, mt, mb = brittle_beam_bond(
+            tuple(x[bi[k]]), tuple(x[bj[k]]), tuple(q[bi[k]]), tuple(q[bj[k]]), tuple(D[k]),
+            kr, ks, kb, kt, l0, lv1, lv2)
+        assert np.array_equal(load[k], np.r_[F, M1, M2]), k
+        assert crit[k] == criterion_and_energies(fn, fs, mt, mb, *D[k], 1 / Y, 1 / G, 1 / C,
+                                                 1 / CT)[0], k
+        lane = np.r_[x[bi[k]], x[bj[k]], q[bi[k]], q[bj[k]], D[k]].reshape(-1, 1)
+        in_lanes[k] = not _beam_lane(lane, 0, kr, ks, kb, kt, l0, lv1, lv2)[-1]
+    assert ep[:, 0].sum() == pytest.approx(energy.sum(), rel=1e-12)
+    # the small deformations away from -z in body frame 1 are all computed in the lanes,
+    # the bonds at and near -z and most large deformations by the scalar function
+    uz = D[:, 2] / np.linalg.norm(D, axis=1)
+    assert in_lanes[:900][1 + uz[:900] > 2 * FRAME_MIN].all()
+    assert not in_lanes[1 + uz < 0.5 * FRAME_MIN].any()
+    assert in_lanes[:900].sum() >= 820 and in_lanes[900:].sum() < 50

@@ -85,20 +85,62 @@ def bond_constants(D, r1, r2, youngs, poisson, cohesion, tan_angle):
 SERIES_MAX = 0.03
 
 
+SERIES_MAX2 = SERIES_MAX * SERIES_MAX
+# Below FRAME_MIN of 1 + u_z (a bond within ~2.6 degrees of -z in body frame 1) the
+# bond-local axes come from the shortest-arc quaternion itself (bond_axes): the closed
+# form divides by 1 + u_z.
+FRAME_MIN = 1e-3
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _atan_over_t(t2):
+    """atan(t)/t for t^2 = t2 <= SERIES_MAX^2, by its series."""
+    return 1.0 - t2 * (1.0 / 3.0 - t2 * (0.2 - t2 * (1.0 / 7.0 - t2 * (
+        1.0 / 9.0 - t2 / 11.0))))
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _atan_small(t):
     """atan(t) for |t| <= SERIES_MAX by its series."""
-    t2 = t * t
-    return t * (1.0 - t2 * (1.0 / 3.0 - t2 * (0.2 - t2 * (1.0 / 7.0 - t2 * (
-        1.0 / 9.0 - t2 / 11.0)))))
+    return t * _atan_over_t(t * t)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _asin_small(u):
-    """asin(u) for 0 <= u <= SERIES_MAX by its series."""
-    u2 = u * u
-    return u * (1.0 + u2 * (1.0 / 6.0 + u2 * (3.0 / 40.0 + u2 * (5.0 / 112.0 + u2 * (
-        35.0 / 1152.0 + u2 * 63.0 / 2816.0)))))
+def _asin_over_u(u2):
+    """asin(u)/u for u^2 = u2 <= SERIES_MAX^2, by its series."""
+    return 1.0 + u2 * (1.0 / 6.0 + u2 * (3.0 / 40.0 + u2 * (5.0 / 112.0 + u2 * (
+        35.0 / 1152.0 + u2 * 63.0 / 2816.0))))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _inv_sqrt_one_minus(v):
+    """1/sqrt(1 - v) for 0 <= v <= SERIES_MAX^2, by its series."""
+    return 1.0 + v * (0.5 + v * (3.0 / 8.0 + v * (5.0 / 16.0 + v * (35.0 / 128.0 + v * (
+        63.0 / 256.0 + v * 231.0 / 1024.0)))))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _axes_from_z(u0, u1, u2):
+    """The columns of R(qm), qm the shortest arc taking z onto the unit vector u, in
+    closed form (1 + u2 > 0): with k = 1/(1 + u2), x' = (1 - u0^2 k, -u0 u1 k, -u0),
+    y' = (-u0 u1 k, 1 - u1^2 k, -u1), z' = u. Returned as x', y', z'."""
+    k = 1.0 / (1.0 + u2)
+    c = u0 * u1 * k
+    return 1.0 - u0 * u0 * k, -c, -u0, -c, 1.0 - u1 * u1 * k, -u1, u0, u1, u2
+
+
+@njit(cache=True)
+def bond_axes(u):
+    """The bond-local axes x', y', z' in body frame 1 for the bond direction u: the
+    columns of R(qm), qm = shortest_arc_from_z(u) (SPEC 3.2; near -z from qm itself)."""
+    if 1.0 + u[2] > FRAME_MIN:
+        a00, a01, a02, a10, a11, a12, a20, a21, a22 = _axes_from_z(u[0], u[1], u[2])
+    else:
+        mw, mx, my, mz = shortest_arc_from_z(u)
+        m00, m01, m02, m10, m11, m12, m20, m21, m22 = rotation_matrix(mw, mx, my, mz)
+        a00, a01, a02, a10, a11, a12, a20, a21, a22 = (m00, m10, m20, m01, m11, m21,
+                                                       m02, m12, m22)
+    return (a00, a01, a02), (a10, a11, a12), (a20, a21, a22)
 
 
 @njit(cache=True)
@@ -109,9 +151,14 @@ def brittle_beam_bond(x1, x2, q1, q2, D, kr, ks, kb, kt, l0, lever1, lever2):
     fn is the signed normal force (tension > 0), fs, mt, mb the shear force, twisting
     and bending moment magnitudes used by the failure criterion.
 
-    The angles gamma, theta, psi are the SPEC's acos/atan2 expressions; for the small
-    angles of an intact specimen they are evaluated by exact series (asin/atan of the
-    sine), which also removes acos's ~1.5e-8 rad round-off floor near straight bonds.
+    The SPEC's expressions, rearranged where they would divide or take a root that
+    cancels (equal to round-off): q_loc = qm^-1 q_rel qm is (w, R(qm)^T v) for q_rel =
+    (w, v), with the axes of qm in closed form (bond_axes); for the small angles of an
+    intact specimen the angles are exact series (which also removes acos's ~1.5e-8 rad
+    round-off floor near straight bonds): gamma/|r x D| = atan(t)/t / (r.D) with
+    t = |r x D|/(r.D), so F_st and M_st follow from r x D without normalising it, and
+    theta (cos phi, sin phi) = 2 asin(s)/s (x z + w y, y z - w x)/sqrt(w^2 + z^2) with
+    s^2 = x^2 + y^2 and w^2 + z^2 = 1 - s^2 (|q_loc| = 1 to round-off).
     """
     # R1 = R(q1) (body 1 -> world), written out once
     qw, qx, qy, qz = q1
@@ -129,51 +176,57 @@ def brittle_beam_bond(x1, x2, q1, q2, D, kr, ks, kb, kt, l0, lever1, lever2):
     fn = kr * (rho - l0)
     # shear from the rotation of the bond direction: gamma = angle(r, D)
     rxD = cross(r, D)
-    n_rxD = norm(rxD)
+    c2 = dot(rxD, rxD)
     rD = dot(r, D)
     Fst = (0.0, 0.0, 0.0)
     Mst = (0.0, 0.0, 0.0)
-    if n_rxD > 0.0:
-        if rD > 0.0 and n_rxD < SERIES_MAX * rD:
-            gamma = _atan_small(n_rxD / rD)
-        else:
-            c = min(1.0, max(-1.0, rD * inv_rho / norm(D)))
-            gamma = math.acos(c)
+    small = False
+    if rD > 0.0:
+        inv_rD = 1.0 / rD
+        t2 = c2 * inv_rD * inv_rD
+        small = t2 < SERIES_MAX2
+    if small:
+        # unit(r x (r x D)) = u x unit(r x D); M_st = -|F_st| unit(r x D)
+        g = ks * l0 * inv_rD * _atan_over_t(t2)
+        Fst = scale(cross(u, rxD), g)
+        Mst = scale(rxD, -g)
+    elif c2 > 0.0:
+        n_rxD = math.sqrt(c2)
+        gamma = math.acos(min(1.0, max(-1.0, rD * inv_rho / norm(D))))
         fst = ks * l0 * gamma
         inv_n = 1.0 / n_rxD
         n = (rxD[0] * inv_n, rxD[1] * inv_n, rxD[2] * inv_n)
-        # unit(r x (r x D)) = u x unit(r x D); M_st = -|F_st| unit(r x D)
         Fst = scale(cross(u, n), fst)
         Mst = scale(n, -fst)
-    # qm: shortest arc taking z onto u; its columns are the bond-local axes in body 1
-    qm = shortest_arc_from_z(u)
-    mw, mx, my, mz = qm
-    m00, m01, m02, m10, m11, m12, m20, m21, m22 = rotation_matrix(mw, mx, my, mz)
-    col0 = (m00, m10, m20)
-    col1 = (m01, m11, m21)
-    col2 = (m02, m12, m22)
-    # relative rotation in the bond-local frame: q_loc = qm^-1 (q1^-1 q2) qm
-    qloc = qmul(qmul(qconj(qm), qmul(qconj(q1), q2)), qm)
-    w, x, y, z = qloc
+    # the bond-local axes in body frame 1 and q_loc = (w, R(qm)^T v), (w, v) = q1^-1 q2
+    col0, col1, col2 = bond_axes(u)
+    e = qmul(qconj(q1), q2)
+    ev = (e[1], e[2], e[3])
+    w = e[0]
+    x = dot(col0, ev)
+    y = dot(col1, ev)
+    z = dot(col2, ev)
     # twist psi = 2 atan2(z, w)
     if w > 0.0 and abs(z) < SERIES_MAX * w:
         psi = 2.0 * _atan_small(z / w)
     else:
         psi = 2.0 * math.atan2(z, w)
-    # bending theta: cos(theta) = w^2 + z^2 - x^2 - y^2, about the axis at angle phi
-    wz2 = w * w + z * z
+    # bending theta about the axis at angle phi: tc, ts = theta (cos phi, sin phi)
     xy2 = x * x + y * y
-    theta = 0.0
-    cphi = 0.0
-    sphi = 0.0
-    if xy2 > 0.0:
+    if xy2 < SERIES_MAX2:
         sxy = math.sqrt(xy2)
-        if xy2 < SERIES_MAX * SERIES_MAX:
-            theta = 2.0 * _asin_small(sxy)  # |q_loc| = 1 to round-off
-        else:
-            ct = wz2 - xy2
-            if -1.0 <= ct <= 1.0:
-                theta = math.acos(ct)
+        theta = 2.0 * sxy * _asin_over_u(xy2)
+        h = 2.0 * _asin_over_u(xy2) * _inv_sqrt_one_minus(xy2)
+        tc = (x * z + w * y) * h
+        ts = (y * z - w * x) * h
+    else:
+        # cos(theta) = w^2 + z^2 - x^2 - y^2
+        wz2 = w * w + z * z
+        sxy = math.sqrt(xy2)
+        theta = 0.0
+        ct = wz2 - xy2
+        if -1.0 <= ct <= 1.0:
+            theta = math.acos(ct)
         if wz2 > 0.0:
             s = 1.0 / (sxy * math.sqrt(wz2))
             cphi = (x * z + w * y) * s
@@ -182,19 +235,21 @@ def brittle_beam_bond(x1, x2, q1, q2, D, kr, ks, kb, kt, l0, lever1, lever2):
             s = 1.0 / sxy
             cphi = y * s
             sphi = -x * s
-    # local (cphi, sphi, 0) and (-sphi, cphi, 0) in body frame 1
-    e1 = (cphi * col0[0] + sphi * col1[0], cphi * col0[1] + sphi * col1[1],
-          cphi * col0[2] + sphi * col1[2])
-    e2 = (cphi * col1[0] - sphi * col0[0], cphi * col1[1] - sphi * col0[1],
-          cphi * col1[2] - sphi * col0[2])
+        tc = theta * cphi
+        ts = theta * sphi
+    # theta (cphi, sphi, 0) and theta (-sphi, cphi, 0) in body frame 1
+    e1 = (tc * col0[0] + ts * col1[0], tc * col0[1] + ts * col1[1],
+          tc * col0[2] + ts * col1[2])
+    e2 = (tc * col1[0] - ts * col0[0], tc * col1[1] - ts * col0[1],
+          tc * col1[2] - ts * col0[2])
     mt_l = kt * psi                 # M_t  = (0, 0, kt psi)
-    mb_l = 0.5 * kb * theta         # M_b  = kb theta/2 (-sphi, cphi, 0)
-    fsr_l = 0.5 * ks * theta * l0   # F_sr = -ks theta L0/2 (cphi, sphi, 0)
+    kb2 = 0.5 * kb                  # M_b  = kb theta/2 (-sphi, cphi, 0)
+    ksl = 0.5 * ks * l0             # F_sr = -ks theta L0/2 (cphi, sphi, 0)
     #                                 M_sr = -ks theta L0/2 (-sphi, cphi, 0)
-    Fs = (Fst[0] - fsr_l * e1[0], Fst[1] - fsr_l * e1[1], Fst[2] - fsr_l * e1[2])
-    Ms = (Mst[0] - fsr_l * e2[0], Mst[1] - fsr_l * e2[1], Mst[2] - fsr_l * e2[2])
-    Mbt = (mb_l * e2[0] + mt_l * col2[0], mb_l * e2[1] + mt_l * col2[1],
-           mb_l * e2[2] + mt_l * col2[2])
+    Fs = (Fst[0] - ksl * e1[0], Fst[1] - ksl * e1[1], Fst[2] - ksl * e1[2])
+    Ms = (Mst[0] - ksl * e2[0], Mst[1] - ksl * e2[1], Mst[2] - ksl * e2[2])
+    Mbt = (kb2 * e2[0] + mt_l * col2[0], kb2 * e2[1] + mt_l * col2[1],
+           kb2 * e2[2] + mt_l * col2[2])
     a1 = rho * lever1
     a2 = rho * lever2
     F = (fn * u[0] + Fs[0], fn * u[1] + Fs[1], fn * u[2] + Fs[2])
@@ -206,7 +261,7 @@ def brittle_beam_bond(x1, x2, q1, q2, D, kr, ks, kb, kt, l0, lever1, lever2):
            r20 * M1[0] + r21 * M1[1] + r22 * M1[2])
     M2w = (r00 * M2[0] + r01 * M2[1] + r02 * M2[2], r10 * M2[0] + r11 * M2[1] + r12 * M2[2],
            r20 * M2[0] + r21 * M2[1] + r22 * M2[2])
-    return Fw, M1w, M2w, fn, norm(Fs), abs(mt_l), abs(mb_l)
+    return Fw, M1w, M2w, fn, norm(Fs), abs(mt_l), abs(kb2 * theta)
 
 
 @njit(cache=True)
@@ -290,8 +345,8 @@ def _beam_lane(a, t, kr, ks, kb, kt, l0, lever1, lever2):
     """brittle_beam_bond for lane t of the staged inputs a[:, t], branch-free so that
     the lane loop vectorises: the same operations in the same order as the scalar
     function on its small-angle path (so bit-identical there). The last value is True
-    where that path does not apply (large angles, a bond exactly along -z): such bonds
-    are recomputed by the scalar function."""
+    where that path does not apply (large angles, a bond near -z): such bonds are
+    recomputed by the scalar function."""
     x10 = a[0, t]; x11 = a[1, t]; x12 = a[2, t]
     x20 = a[3, t]; x21 = a[4, t]; x22 = a[5, t]
     qw = a[6, t]; qx = a[7, t]; qy = a[8, t]; qz = a[9, t]
@@ -310,87 +365,62 @@ def _beam_lane(a, t, kr, ks, kb, kt, l0, lever1, lever2):
     u1 = r1 * inv_rho
     u2 = r2 * inv_rho
     fn = kr * (rho - l0)
-    # shear from the rotation of the bond direction (gamma small: atan series)
+    # shear from the rotation of the bond direction (gamma small: atan(t)/t series)
     c0 = r1 * D2 - r2 * D1
     c1 = r2 * D0 - r0 * D2
     c2 = r0 * D1 - r1 * D0
-    n_rxD = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    cc = c0 * c0 + c1 * c1 + c2 * c2
     rD = r0 * D0 + r1 * D1 + r2 * D2
-    has = n_rxD > 0.0
-    small = rD > 0.0 and n_rxD < SERIES_MAX * rD
-    fst = ks * l0 * _atan_small(n_rxD / rD)
-    inv_n = 1.0 / n_rxD
-    n0 = c0 * inv_n
-    n1 = c1 * inv_n
-    n2 = c2 * inv_n
-    Fst0 = (u1 * n2 - u2 * n1) * fst if has else 0.0
-    Fst1 = (u2 * n0 - u0 * n2) * fst if has else 0.0
-    Fst2 = (u0 * n1 - u1 * n0) * fst if has else 0.0
-    Mst0 = n0 * -fst if has else 0.0
-    Mst1 = n1 * -fst if has else 0.0
-    Mst2 = n2 * -fst if has else 0.0
-    # qm: the shortest arc from z onto u; its z component is 0, so the terms of
-    # rotation_matrix and of the Hamilton products below that carry it (exact zeros)
-    # are left out: the same values
+    inv_rD = 1.0 / rD
+    t2 = cc * inv_rD * inv_rD
+    small = rD > 0.0 and t2 < SERIES_MAX2
+    g = ks * l0 * inv_rD * _atan_over_t(t2)
+    Fst0 = (u1 * c2 - u2 * c1) * g
+    Fst1 = (u2 * c0 - u0 * c2) * g
+    Fst2 = (u0 * c1 - u1 * c0) * g
+    Mst0 = c0 * -g
+    Mst1 = c1 * -g
+    Mst2 = c2 * -g
+    # colKJ: component J of the bond-local axis K in body frame 1 (_axes_from_z)
     w1 = 1.0 + u2
-    inv = 1.0 / math.sqrt(w1 * w1 + u0 * u0 + u1 * u1)
-    mw = w1 * inv
-    mx = -u1 * inv
-    my = u0 * inv
-    # colK: the bond-local axis K in body frame 1 (column K of R(qm))
-    col00 = 1.0 - 2.0 * (my * my)
-    col10 = 2.0 * (mx * my)
-    col20 = 2.0 * (mw * my)
-    col01 = 2.0 * (mx * my)
-    col11 = 1.0 - 2.0 * (mx * mx)
-    col21 = 2.0 * (-(mw * mx))
-    col02 = 2.0 * (-(mw * my))
-    col12 = 2.0 * (mw * mx)
-    col22 = 1.0 - 2.0 * (mx * mx + my * my)
-    # q_loc = qm^-1 (q1^-1 q2) qm, Hamilton products written out as vec.qmul
+    small = small and w1 > FRAME_MIN
+    col00, col01, col02, col10, col11, col12, col20, col21, col22 = _axes_from_z(u0, u1, u2)
+    # q_loc = (w, R(qm)^T v), (w, v) = q1^-1 q2 written out as vec.qmul
     e0 = qw * pw - (-qx) * px - (-qy) * py - (-qz) * pz
     e1 = qw * px + (-qx) * pw + (-qy) * pz - (-qz) * py
     e2 = qw * py - (-qx) * pz + (-qy) * pw + (-qz) * px
     e3 = qw * pz + (-qx) * py - (-qy) * px + (-qz) * pw
-    f0 = mw * e0 - (-mx) * e1 - (-my) * e2
-    f1 = mw * e1 + (-mx) * e0 + (-my) * e3
-    f2 = mw * e2 - (-mx) * e3 + (-my) * e0
-    f3 = mw * e3 + (-mx) * e2 - (-my) * e1
-    w = f0 * mw - f1 * mx - f2 * my
-    x = f0 * mx + f1 * mw - f3 * my
-    y = f0 * my + f2 * mw + f3 * mx
-    z = f1 * my - f2 * mx + f3 * mw
-    small = small or not has
+    w = e0
+    x = col00 * e1 + col01 * e2 + col02 * e3
+    y = col10 * e1 + col11 * e2 + col12 * e3
+    z = col20 * e1 + col21 * e2 + col22 * e3
     small = small and w > 0.0 and abs(z) < SERIES_MAX * w
     psi = 2.0 * _atan_small(z / w)
-    wz2 = w * w + z * z
     xy2 = x * x + y * y
-    hxy = xy2 > 0.0
+    small = small and xy2 < SERIES_MAX2
     sxy = math.sqrt(xy2)
-    small = small and (not hxy or (xy2 < SERIES_MAX * SERIES_MAX and wz2 > 0.0)) \
-        and w1 != 0.0
-    theta = 2.0 * _asin_small(sxy) if hxy else 0.0
-    s = 1.0 / (sxy * math.sqrt(wz2))
-    cphi = (x * z + w * y) * s if hxy else 0.0
-    sphi = (y * z - w * x) * s if hxy else 0.0
-    e10 = cphi * col00 + sphi * col10
-    e11 = cphi * col01 + sphi * col11
-    e12 = cphi * col02 + sphi * col12
-    e20 = cphi * col10 - sphi * col00
-    e21 = cphi * col11 - sphi * col01
-    e22 = cphi * col12 - sphi * col02
+    theta = 2.0 * sxy * _asin_over_u(xy2)
+    h = 2.0 * _asin_over_u(xy2) * _inv_sqrt_one_minus(xy2)
+    tc = (x * z + w * y) * h
+    ts = (y * z - w * x) * h
+    e10 = tc * col00 + ts * col10
+    e11 = tc * col01 + ts * col11
+    e12 = tc * col02 + ts * col12
+    e20 = tc * col10 - ts * col00
+    e21 = tc * col11 - ts * col01
+    e22 = tc * col12 - ts * col02
     mt_l = kt * psi
-    mb_l = 0.5 * kb * theta
-    fsr_l = 0.5 * ks * theta * l0
-    Fs0 = Fst0 - fsr_l * e10
-    Fs1 = Fst1 - fsr_l * e11
-    Fs2 = Fst2 - fsr_l * e12
-    Ms0 = Mst0 - fsr_l * e20
-    Ms1 = Mst1 - fsr_l * e21
-    Ms2 = Mst2 - fsr_l * e22
-    Mb0 = mb_l * e20 + mt_l * col20
-    Mb1 = mb_l * e21 + mt_l * col21
-    Mb2 = mb_l * e22 + mt_l * col22
+    kb2 = 0.5 * kb
+    ksl = 0.5 * ks * l0
+    Fs0 = Fst0 - ksl * e10
+    Fs1 = Fst1 - ksl * e11
+    Fs2 = Fst2 - ksl * e12
+    Ms0 = Mst0 - ksl * e20
+    Ms1 = Mst1 - ksl * e21
+    Ms2 = Mst2 - ksl * e22
+    Mb0 = kb2 * e20 + mt_l * col20
+    Mb1 = kb2 * e21 + mt_l * col21
+    Mb2 = kb2 * e22 + mt_l * col22
     a1 = rho * lever1
     a2 = rho * lever2
     F0 = fn * u0 + Fs0
@@ -408,7 +438,7 @@ def _beam_lane(a, t, kr, ks, kb, kt, l0, lever1, lever2):
             r20 * M10 + r21 * M11 + r22 * M12,
             r00 * M20 + r01 * M21 + r02 * M22, r10 * M20 + r11 * M21 + r12 * M22,
             r20 * M20 + r21 * M21 + r22 * M22,
-            fn, math.sqrt(Fs0 * Fs0 + Fs1 * Fs1 + Fs2 * Fs2), abs(mt_l), abs(mb_l),
+            fn, math.sqrt(Fs0 * Fs0 + Fs1 * Fs1 + Fs2 * Fs2), abs(mt_l), abs(kb2 * theta),
             not small)
 
 
