@@ -80,7 +80,7 @@ def profile(sim, reps):
         remove_failed_bonds(sim.step, B, bids, owner, 0)
 
     def rebuild():
-        rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C)
+        rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C, iprm[I_CONTACT_DELAY] != 0)
 
     for f in (bonds, contacts, particles, removal, rebuild):
         f()

@@ -9,13 +9,15 @@ __version__ = "0.1.0"
 
 def _numba_cache_dir() -> str:
     """Numba's cache is keyed by each function's own file, so a kernel that calls a
-    changed function in another file would run the stale copy: key the whole cache by
-    a hash of the package's sources instead."""
+    changed function, or reads a changed constant, in another file would run the stale
+    copy: key the whole cache by a hash of the sources of every package folder that
+    holds kernels (their constants live beside them, e.g. engine/state.py)."""
     h = _hashlib.sha1()
-    for p in sorted(_Path(__file__).parent.rglob("*.py")):
-        b = p.read_bytes()
-        if b"njit" in b:
-            h.update(b)
+    files = sorted(_Path(__file__).parent.rglob("*.py"))
+    kernel_dirs = {p.parent for p in files if b"njit" in p.read_bytes()}
+    for p in files:
+        if p.parent in kernel_dirs:
+            h.update(p.read_bytes())
     base = _os.environ.get("SILCSIM_CACHE_DIR") or _os.path.join(
         _os.environ.get("XDG_CACHE_HOME") or _os.path.join(_os.path.expanduser("~"), ".cache"),
         "silcsim")

@@ -103,7 +103,7 @@ N_ISTATE = 3
 (H_KE, H_KROT, H_PE, H_DISP2, H_NBRK, H_BOND_E, H_BEND, H_CONT_E, H_TOUCH) = range(9)
 (R_IDX, R_ROD_F, R_ROD_E, R_BFX, R_BFY, R_BFZ, R_BALL_E, R_TOP_F) = range(8)
 RED_W = 9
-PARTICLE_CHUNK = 2048   # particles per parallel chunk (fixed: deterministic sums)
+PARTICLE_CHUNK = 256    # particles per parallel chunk (fixed: deterministic sums)
 # columns of Bonds.load / Contacts.load: force on i, moment on i, moment on j
 L_F, L_M1, L_M2 = 0, 3, 6
 N_LOAD = 9
