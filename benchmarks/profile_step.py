@@ -39,7 +39,6 @@ def profile(sim, reps):
         P_RMAX,
         P_SKIN,
         PARTICLE_CHUNK,
-        OuterPairs,
     )
     from silcsim.engine.stepper import integrate_particles, rebuild_contacts, remove_failed_bonds
 
@@ -80,15 +79,8 @@ def profile(sim, reps):
     def removal():
         remove_failed_bonds(sim.step, B, bids, owner, 0)
 
-    e = np.zeros(0, dtype=np.int64)
-    no_outer = OuterPairs(e, e, e, np.zeros((0, 3)))
-    outer = rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C, no_outer,
-                             iprm[I_CONTACT_DELAY] != 0)[1]
-
-    def rebuild(O=no_outer):
-        """with the outer list's build (O empty), or a filter of O"""
-        rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C, O,
-                         iprm[I_CONTACT_DELAY] != 0)
+    def rebuild():
+        rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C, iprm[I_CONTACT_DELAY] != 0)
 
     for f in (bonds, contacts, particles, removal, rebuild):
         f()
@@ -97,8 +89,7 @@ def profile(sim, reps):
                contacts_ms=_median_ms(contacts, reps),
                particles_ms=1e3 * float(np.median([particles() for _ in range(reps)])),
                bond_removal_ms=_median_ms(removal, reps),
-               rebuild_ms=_median_ms(rebuild, max(3, reps // 10)),
-               rebuild_from_outer_ms=_median_ms(lambda: rebuild(outer), max(3, reps // 10)))
+               rebuild_ms=_median_ms(rebuild, max(3, reps // 10)))
     assert np.array_equal(x, P.x)
     t0 = time.perf_counter()
     sim.run(reps)

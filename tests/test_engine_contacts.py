@@ -301,35 +301,3 @@ def test_no_contact_is_missed_by_the_verlet_list(speeds):
     touching = d < r1 + r2
     assert touching.any() and not touching[0]
     np.testing.assert_array_equal(s["touching_contacts"].to_numpy() > 0, touching)
-
-
-def test_rebuilds_from_the_outer_list_equal_a_fresh_search():
-    """The neighbour rebuilds filter an outer list (built with a larger skin) while it is
-    valid: every candidate list equals a fresh cell search at the rebuild's positions,
-    through rebuilds from the outer list and rebuilds of it, with fast and slow spheres."""
-    from silcsim.engine.neighbours import build_pairs
-    from silcsim.engine.state import IS_NREBUILD
-
-    rng = np.random.default_rng(9)
-    n = 800
-    r = rng.uniform(0.16, 0.64, n)
-    x = rng.uniform(0, 9.0, (n, 3))
-    v = rng.normal(size=x.shape) * 0.5
-    v[:40] *= 4.0                                    # a few fast ones trigger the rebuilds
-    sim = Simulation(x, r, masses=np.full(n, HUGE), velocities=v,
-                     materials=[Material(Y, NU)], gravity=0.0, dt=1e-3, skin=0.02,
-                     contacts=True, check_dt=False, threads=1)
-    filtered = outer_builds = 0
-    last_outer = None
-    for _ in range(100):
-        sim.run(3)
-        C, O = sim.contacts, sim._outer
-        ci, cj = build_pairs(C.x_build, sim.particles.r, sim.skin, float(r.max()))
-        assert np.array_equal(ci, C.i) and np.array_equal(cj, C.j)
-        if not np.array_equal(O.x_build, C.x_build):
-            filtered += 1
-        if last_outer is None or not np.array_equal(O.x_build, last_outer):
-            outer_builds += 1
-            last_outer = O.x_build.copy()
-    assert sim.istate[IS_NREBUILD] > 30
-    assert filtered > 10 and outer_builds > 3, (filtered, outer_builds, sim.istate[IS_NREBUILD])

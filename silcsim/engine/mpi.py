@@ -53,7 +53,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import SimulationError
-from .neighbours import build_pairs, find_pair_bonds
+from .neighbours import build_pairs
 from .simulation import SMALL_SYSTEM, Simulation
 from .state import (
     I_CONTACT_DELAY,
@@ -68,16 +68,11 @@ from .state import (
     RED_W,
     ST_BLOWUP,
     Contacts,
-    OuterPairs,
 )
 from .stepper import (
-    _OUTER_VALID,
-    OUTER_SKIN,
-    _contacts,
+    contacts_from_pairs,
     intact_bonds,
     new_contacts,
-    outer_is_valid,
-    pairs_within,
     pick_rod_bonded,
     step_end,
     step_forces,
@@ -356,8 +351,8 @@ class ParallelSimulation(Simulation):
         self.counts = np.array(counts, dtype=np.int64)
         self._cuts = np.concatenate(cuts) if cuts else np.zeros(0)
         self._cptr = np.array(cptr, dtype=np.int64)
-        # the outer list's pairs lie within r_i + r_j + skin (1 + OUTER_SKIN)
-        self.halo = 2.0 * float(self.prm[P_RMAX]) + (1.0 + OUTER_SKIN) * float(self.prm[P_SKIN])
+        # pairs interact within r_i + r_j + skin <= 2 Rmax + skin
+        self.halo = 2.0 * float(self.prm[P_RMAX]) + float(self.prm[P_SKIN])
         self.halo *= 1.0 + 1e-9
 
     def _box(self, ids):
@@ -383,25 +378,15 @@ class ParallelSimulation(Simulation):
                                          C.x_build, self.bonds.alive,
                                          self.iprm[I_CONTACT_DELAY])
         self._sync_from = self.step
-        self._reset_outer()
         self._set_lists()
         self._distributed = True
-
-    def _reset_outer(self):
-        """No outer list (stepper.rebuild_contacts): the next rebuild is a full one."""
-        e = np.zeros(0, dtype=np.int64)
-        self._outer = OuterPairs(e, e, e, np.zeros((0, 3)))
-        self._outer_x_own = np.full((len(self.owned) + 1, 3), np.nan)
 
     def _set_lists(self):
         """Local bonds, ghosts and the per-step ghost send/receive lists."""
         P, B, C = self.particles, self.bonds, self.contacts
         n = len(P.r)
         self.lbonds = _local_bonds(self.owned, B.ptr, B.idx, len(B.i))
-        # the partners of the outer list's pairs (when there is one) are ghosts too: its
-        # rebuilds filter them at their current positions
-        O = self._outer if len(self._outer_x_own) == len(self.owned) else C
-        ghosts = _needed_ghosts(n, self.is_owned, self.owned, O.i, O.j, B.ptr, B.idx, B.side,
+        ghosts = _needed_ghosts(n, self.is_owned, self.owned, C.i, C.j, B.ptr, B.idx, B.side,
                                 B.i, B.j, B.alive)
         gown = self.owner[ghosts]
         req = {int(o): ghosts[gown == o] for o in np.unique(gown)}
@@ -504,36 +489,8 @@ class ParallelSimulation(Simulation):
     # --- the neighbour rebuild ----------------------------------------------------------------
     def _rebuild(self, k):
         P, B, C, W = self.particles, self.bonds, self.contacts, self.walls
-        self._sync_breaks()
-        use_contacts = self.iprm[I_CONTACTS] != 0
-        skin = float(self.prm[P_SKIN])
-        # while the outer list is valid on every rank, the rebuild is a local filter of
-        # it (no migration: the pairs stay where they are); else the full rebuild
-        valid = use_contacts and outer_is_valid(np.ascontiguousarray(P.x[self.owned]),
-                                                self._outer_x_own,
-                                                _OUTER_VALID * OUTER_SKIN * skin)
-        if use_contacts and self.comm.allreduce(int(valid), op=self._MPI.MIN):
-            O = self._outer
-            keep = pairs_within(P.x, P.r, O.i, O.j, skin)
-            self.contacts = _contacts(P.x, O.i[keep], O.j[keep], O.bond[keep], C.i, C.j,
-                                      C.T, B, self.iprm[I_CONTACT_DELAY] != 0)
-        else:
-            self._full_rebuild()
-        if self.iprm[I_ROD_REBOND]:
-            pick_rod_bonded(P.x, self.owned, W.rod_tagged, float(self.prm[P_ROD_BAND]),
-                            W.rod_bonded)
-        # 5. bonds, ghosts, send lists; the new ghosts get their current state
-        self._set_lists()
-        self._ghost_finish(self._ghost_start())
-        self.istate[IS_REBUILD] = 0
-        self.istate[IS_NREBUILD] += 1
-
-    def _full_rebuild(self):
-        """Migration, halo exchange, the outer list of the rank's pairs (the serial
-        search on its particles and halo, with the outer skin), tangential history
-        moved with the pairs, and the contact list filtered from it."""
-        P, B, C = self.particles, self.bonds, self.contacts
         me = self.rank
+        self._sync_breaks()
         # 1. migration: owners re-assign their particles by position
         old_owner = self.owner.copy()
         new = self._box(self.owned)
@@ -563,19 +520,12 @@ class ParallelSimulation(Simulation):
                 _unpack_state(ids, P.x, P.v, P.q, P.w, np.ascontiguousarray(buf[:, 1:]))
                 halo.append(ids)
             L = np.unique(np.concatenate(halo))
-            # 3. the outer pairs among owned + halo (the serial search on the subset)
-            skin = float(self.prm[P_SKIN])
+            # 3. candidate pairs among owned + halo (the serial search on the subset)
             li, lj = build_pairs(np.ascontiguousarray(P.x[L]), np.ascontiguousarray(P.r[L]),
-                                 (1.0 + OUTER_SKIN) * skin, float(self.prm[P_RMAX]))
-            oi, oj = L[li], L[lj]
-            keep = (self.is_owned[oi] | self.is_owned[oj]) != 0
-            oi, oj = np.ascontiguousarray(oi[keep]), np.ascontiguousarray(oj[keep])
-            self._outer = OuterPairs(oi, oj, find_pair_bonds(oi, oj, B.ptr, B.idx, B.side,
-                                                             B.i, B.j), P.x.copy())
-            self._outer_x_own = np.ascontiguousarray(P.x[self.owned])
-            keep = pairs_within(P.x, P.r, oi, oj, skin)
-            ci, cj = np.ascontiguousarray(oi[keep]), np.ascontiguousarray(oj[keep])
-            cbond = np.ascontiguousarray(self._outer.bond[keep])
+                                 float(self.prm[P_SKIN]), float(self.prm[P_RMAX]))
+            ci, cj = L[li], L[lj]
+            keep = (self.is_owned[ci] | self.is_owned[cj]) != 0
+            ci, cj = np.ascontiguousarray(ci[keep]), np.ascontiguousarray(cj[keep])
             # 4. tangential history: pairs this rank did not compute before get theirs from
             # the old owner of their first particle
             oi, oj, oT = C.i, C.j, C.T
@@ -604,10 +554,18 @@ class ParallelSimulation(Simulation):
                 o = np.lexsort((aj, ai))
                 oi, oj, oT = (np.ascontiguousarray(ai[o]), np.ascontiguousarray(aj[o]),
                               np.ascontiguousarray(aT[o]))
-            self.contacts = _contacts(P.x, ci, cj, cbond, oi, oj, oT, B,
-                                      self.iprm[I_CONTACT_DELAY] != 0)
+            self.contacts = contacts_from_pairs(P.x, ci, cj, oi, oj, oT, B,
+                                                self.iprm[I_CONTACT_DELAY] != 0)
         else:
             C.x_build[:, :] = P.x
+        if self.iprm[I_ROD_REBOND]:
+            pick_rod_bonded(P.x, self.owned, W.rod_tagged, float(self.prm[P_ROD_BAND]),
+                            W.rod_bonded)
+        # 5. bonds, ghosts, send lists; the new ghosts get their current state
+        self._set_lists()
+        self._ghost_finish(self._ghost_start())
+        self.istate[IS_REBUILD] = 0
+        self.istate[IS_NREBUILD] += 1
 
     # --- running --------------------------------------------------------------------------------
     def _set_threads(self):

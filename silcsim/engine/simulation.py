@@ -58,7 +58,6 @@ from .state import (
     ST_BLOWUP,
     Bonds,
     Contacts,
-    OuterPairs,
     Particles,
     Walls,
 )
@@ -323,10 +322,6 @@ class Simulation:
         self._bond_ids = self._all_bonds
         self._owner = np.zeros(n, dtype=np.int64)
         self._red = np.zeros((1, n + 2, RED_W))
-        # the outer candidate list (stepper.rebuild_contacts): a cache of the rebuilds,
-        # not state, so it starts empty whenever the state is (re)set
-        e = np.zeros(0, dtype=np.int64)
-        self._outer = OuterPairs(e, e, e, np.zeros((0, 3)))
 
     # --- checks ---------------------------------------------------------------------
     def critical_time_step(self) -> float:
@@ -372,11 +367,12 @@ class Simulation:
             # the bonds the steps compute: the intact ones (a function of the state
             # alone, so a resumed or chunked run computes the same blocks)
             self._bond_ids = intact_bonds(self.bonds, self._all_bonds)
-            status, done, nrec, C, O = advance(
-                self.particles, self.bonds, self.contacts, self._outer, self.walls,
-                self.ball_state, self.prm, self.iprm, self.istate, self.step, left, self._rec,
-                self.record_every, 0, self._part_ids, self._bond_ids, self._owner, self._red)
-            self.contacts, self._outer = C, O
+            status, done, nrec, C = advance(self.particles, self.bonds, self.contacts,
+                                            self.walls, self.ball_state, self.prm, self.iprm,
+                                            self.istate, self.step, left, self._rec,
+                                            self.record_every, 0, self._part_ids,
+                                            self._bond_ids, self._owner, self._red)
+            self.contacts = C
             self.step += done
             left -= done
             if nrec:

@@ -53,16 +53,6 @@ class Contacts(NamedTuple):
     x_build: np.ndarray  # (N,3) positions at the last build
 
 
-class OuterPairs(NamedTuple):
-    """The outer candidate list (a cache, not state): the pairs within r_i + r_j + skin +
-    OUTER_SKIN * skin at its build, from which the neighbour rebuilds filter the
-    candidate pairs while no particle has moved more than 0.45 OUTER_SKIN skin since."""
-    i: np.ndarray        # (K,) pairs i < j sorted by (i, j)
-    j: np.ndarray
-    bond: np.ndarray     # (K,) the bond joining the pair (in any state), or -1
-    x_build: np.ndarray  # (N,3) positions at its build ((0, 3): none yet)
-
-
 class Walls(NamedTuple):
     rod_k: np.ndarray       # (N,) rod spring/contact stiffness k = kw*pi*r
     rod_bonded: np.ndarray  # (N,) uint8, currently glued to the rod

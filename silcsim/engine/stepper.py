@@ -91,7 +91,6 @@ from .state import (
     ST_BUFFER_FULL,
     ST_DONE,
     Contacts,
-    OuterPairs,
 )
 from .walls import ball_contact_force, platen_glue_force, rod_force
 
@@ -298,11 +297,11 @@ def new_contacts(n, ci, cj, cbond, T, load, live, energy, x_build, alive, delay)
 
 
 @njit(cache=True)
-def _contacts(x, ci, cj, cbond, old_i, old_j, old_T, B, delay):
-    """The contact list of the candidate pairs (ci, cj) (sorted by (i, j)) joined by the
-    bonds cbond (-1: none): tangential history carried over from the old sorted list,
-    broken bonds dropped (-1), CSR."""
+def contacts_from_pairs(x, ci, cj, old_i, old_j, old_T, B, delay):
+    """The contact list of the candidate pairs (ci, cj) (sorted by (i, j)): tangential
+    history carried over from the old sorted list, the intact bond of each pair, CSR."""
     T = carry_history(old_i, old_j, old_T, ci, cj)
+    cbond = find_pair_bonds(ci, cj, B.ptr, B.idx, B.side, B.i, B.j)
     for p in range(len(cbond)):
         if cbond[p] >= 0 and not B.alive[cbond[p]]:
             cbond[p] = -1
@@ -312,65 +311,10 @@ def _contacts(x, ci, cj, cbond, old_i, old_j, old_T, B, delay):
 
 
 @njit(cache=True)
-def contacts_from_pairs(x, ci, cj, old_i, old_j, old_T, B, delay):
-    """The contact list of the candidate pairs (ci, cj) (sorted by (i, j)): tangential
-    history carried over from the old sorted list, the intact bond of each pair, CSR."""
-    cbond = find_pair_bonds(ci, cj, B.ptr, B.idx, B.side, B.i, B.j)
-    return _contacts(x, ci, cj, cbond, old_i, old_j, old_T, B, delay)
-
-
-# The outer list's extra skin, in skins: its build (a larger search) then serves the
-# next ~OUTER_SKIN rebuilds, each a filter of its pairs (after fracture, fast fragments
-# make the rebuilds frequent: every ~6 steps at the end of a SILC test)
-OUTER_SKIN = 3.0
-_OUTER_VALID = 0.45     # of OUTER_SKIN * skin: the displacement up to which it is valid
-
-
-@njit(cache=True)
-def outer_is_valid(x, x_build, reach):
-    """Whether no particle has moved `reach` or more since the outer list's build at
-    x_build (then every pair within r_i + r_j + skin now was within r_i + r_j + skin +
-    2 reach then)."""
-    if x_build.shape[0] != x.shape[0]:
-        return False
-    lim = reach * reach
-    for i in range(x.shape[0]):
-        d0 = x[i, 0] - x_build[i, 0]
-        d1 = x[i, 1] - x_build[i, 1]
-        d2 = x[i, 2] - x_build[i, 2]
-        if not (d0 * d0 + d1 * d1 + d2 * d2 < lim):
-            return False
-    return True
-
-
-@njit(cache=True, parallel=True)
-def pairs_within(x, r, oi, oj, skin):
-    """Which pairs of (oi, oj) have d < (r_i + r_j) + skin: build_pairs's own test (the
-    same arithmetic, so the same list as a fresh search)."""
-    keep = np.zeros(len(oi), dtype=np.bool_)
-    for p in prange(len(oi)):
-        i = oi[p]
-        j = oj[p]
-        d0 = x[i, 0] - x[j, 0]
-        d1 = x[i, 1] - x[j, 1]
-        d2 = x[i, 2] - x[j, 2]
-        cut = (r[i] + r[j]) + skin
-        keep[p] = d0 * d0 + d1 * d1 + d2 * d2 < cut * cut
-    return keep
-
-
-@njit(cache=True)
-def rebuild_contacts(x, r, skin, rmax, B, C, O, delay):
-    """New candidate-pair list of all particles (the serial neighbour rebuild): the
-    pairs of the outer list O within r_i + r_j + skin, the outer list first rebuilt when
-    a particle has moved too far since its build. Returns (C, O)."""
-    so = OUTER_SKIN * skin
-    if not outer_is_valid(x, O.x_build, _OUTER_VALID * so):
-        oi, oj = build_pairs(x, r, skin + so, rmax)
-        O = OuterPairs(oi, oj, find_pair_bonds(oi, oj, B.ptr, B.idx, B.side, B.i, B.j),
-                       x.copy())
-    keep = pairs_within(x, r, O.i, O.j, skin)
-    return _contacts(x, O.i[keep], O.j[keep], O.bond[keep], C.i, C.j, C.T, B, delay), O
+def rebuild_contacts(x, r, skin, rmax, B, C, delay):
+    """New candidate-pair list of all particles (the serial neighbour rebuild)."""
+    ci, cj = build_pairs(x, r, skin, rmax)
+    return contacts_from_pairs(x, ci, cj, C.i, C.j, C.T, B, delay)
 
 
 @njit(cache=True)
@@ -663,14 +607,13 @@ def step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
 
 # --- the serial run ----------------------------------------------------------------------
 @njit(cache=True)
-def advance(P, B, C, O, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, nrec,
+def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, nrec,
             part_ids, bond_ids, owner, red):
     """Run up to nsteps steps from global step index step0 over all particles (the three
     stages back to back; bond_ids: the intact bonds, `intact_bonds`, compacted in place
     as bonds break; red is the (1, N + 2, RED_W) reduction buffer).
 
-    Returns (status, steps_done, nrec, C, O): the (possibly rebuilt) contact list and
-    outer list.
+    Returns (status, steps_done, nrec, C): C is the (possibly rebuilt) contact list.
     Stops early when the record buffer is full or the run blows up.
     """
     nb = len(B.i)
@@ -681,8 +624,8 @@ def advance(P, B, C, O, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_ever
         dyb, nbrk, nbond = step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, 0)
         if istate[IS_REBUILD]:
             if iprm[I_CONTACTS] != 0:
-                C, O = rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C, O,
-                                        iprm[I_CONTACT_DELAY] != 0)
+                C = rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C,
+                                     iprm[I_CONTACT_DELAY] != 0)
             else:
                 C.x_build[:, :] = P.x
             if iprm[I_ROD_REBOND]:
@@ -695,7 +638,7 @@ def advance(P, B, C, O, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_ever
         status, nrec = step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every,
                                 dyb, nb)
         if status == ST_BLOWUP:
-            return ST_BLOWUP, s + 1, nrec, C, O
+            return ST_BLOWUP, s + 1, nrec, C
         if nrec == rec.shape[0]:
-            return ST_BUFFER_FULL, s + 1, nrec, C, O
-    return ST_DONE, nsteps, nrec, C, O
+            return ST_BUFFER_FULL, s + 1, nrec, C
+    return ST_DONE, nsteps, nrec, C
