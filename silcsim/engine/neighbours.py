@@ -232,28 +232,45 @@ def linked_insert(head, nxt, p, x0, x1, x2, lo, h, dims):
 
 
 @njit(cache=True)
-def adjacency(n, pi, pj):
-    """CSR of pair/bond incidences per particle: ptr (n+1), idx (pair index), side
-    (0 = particle is the pair's first, 1 = second), per particle in ascending pair order."""
-    m = len(pi)
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    for p in range(m):
-        ptr[pi[p] + 1] += 1
-        ptr[pj[p] + 1] += 1
+def fill_adjacency(pi, pj, pbond, alive, delay, ptr, idx, side):
+    """In place, the per-particle CSR of the pairs p that can interact: pbond[p] = -1 (no
+    bond) or, unless `delay`, a broken bond (not alive); ptr (n+1), idx (pair index) and
+    side (0 = the particle is the pair's first, 1 = its second), per particle in
+    ascending pair order (idx/side with room for 2 per pair). The contact list's CSR
+    (most candidate pairs are bonded, ~90 %: the gather does not walk them) and, with no
+    bonds, the bonds' own (adjacency)."""
+    n = len(ptr) - 1
+    ptr[:] = 0
+    for p in range(len(pi)):
+        b = pbond[p]
+        if b < 0 or not (delay or alive[b]):
+            ptr[pi[p] + 1] += 1
+            ptr[pj[p] + 1] += 1
     for i in range(n):
         ptr[i + 1] += ptr[i]
     fill = ptr[:-1].copy()
+    for p in range(len(pi)):
+        b = pbond[p]
+        if b < 0 or not (delay or alive[b]):
+            a = pi[p]
+            idx[fill[a]] = p
+            side[fill[a]] = 0
+            fill[a] += 1
+            a = pj[p]
+            idx[fill[a]] = p
+            side[fill[a]] = 1
+            fill[a] += 1
+
+
+@njit(cache=True)
+def adjacency(n, pi, pj):
+    """CSR of the incidences of every pair per particle (fill_adjacency)."""
+    m = len(pi)
+    ptr = np.zeros(n + 1, dtype=np.int64)
     idx = np.empty(2 * m, dtype=np.int64)
     side = np.empty(2 * m, dtype=np.int8)
-    for p in range(m):
-        a = pi[p]
-        idx[fill[a]] = p
-        side[fill[a]] = 0
-        fill[a] += 1
-        b = pj[p]
-        idx[fill[b]] = p
-        side[fill[b]] = 1
-        fill[b] += 1
+    fill_adjacency(pi, pj, np.full(m, -1, dtype=np.int64), np.zeros(1, dtype=np.uint8), False,
+                   ptr, idx, side)
     return ptr, idx, side
 
 

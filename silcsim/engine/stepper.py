@@ -22,7 +22,7 @@ from numba import njit, prange
 
 from .bonds import BOND_LANES, bond_forces
 from .contacts import PAIR_CHUNK, contact_forces
-from .neighbours import build_pairs, carry_history, find_pair_bonds
+from .neighbours import build_pairs, carry_history, fill_adjacency, find_pair_bonds
 from .state import (
     B_FX,
     B_FY,
@@ -251,48 +251,19 @@ def step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, me):
     if removed > 0:
         nbond = _keep_intact(bond_ids, nbond, B.alive)
         if iprm[I_CONTACTS] != 0 and iprm[I_CONTACT_DELAY] == 0:
-            contact_csr(C.i, C.j, C.bond, B.alive, False, C.ptr, C.idx, C.side)
+            fill_adjacency(C.i, C.j, C.bond, B.alive, False, C.ptr, C.idx, C.side)
     return dyb, nbrk, nbond
-
-
-@njit(cache=True)
-def contact_csr(ci, cj, cbond, alive, delay, ptr, idx, side):
-    """The per-particle CSR (in place: ptr, and idx/side sized for every pair) of the
-    pairs that can touch: no bond, or (unless `delay`) a broken one. Most candidate
-    pairs of a specimen are bonded (~90 %), so the gather does not walk them; a pair
-    enters when its bond is removed (step_start). Entries per particle in pair order."""
-    n = len(ptr) - 1
-    ptr[:] = 0
-    for p in range(len(ci)):
-        b = cbond[p]
-        if b < 0 or not (delay or alive[b]):
-            ptr[ci[p] + 1] += 1
-            ptr[cj[p] + 1] += 1
-    for i in range(n):
-        ptr[i + 1] += ptr[i]
-    fill = ptr[:-1].copy()
-    for p in range(len(ci)):
-        b = cbond[p]
-        if b < 0 or not (delay or alive[b]):
-            a = ci[p]
-            idx[fill[a]] = p
-            side[fill[a]] = 0
-            fill[a] += 1
-            a = cj[p]
-            idx[fill[a]] = p
-            side[fill[a]] = 1
-            fill[a] += 1
 
 
 @njit(cache=True)
 def new_contacts(n, ci, cj, cbond, T, load, live, energy, x_build, alive, delay):
     """A Contacts of the sorted pairs (ci, cj) with their state and the CSR of the
-    pairs that can touch (contact_csr)."""
+    pairs that can touch (neighbours.fill_adjacency)."""
     k = len(ci)
     ptr = np.zeros(n + 1, dtype=np.int64)
     idx = np.zeros(2 * k, dtype=np.int64)
     side = np.zeros(2 * k, dtype=np.int8)
-    contact_csr(ci, cj, cbond, alive, delay, ptr, idx, side)
+    fill_adjacency(ci, cj, cbond, alive, delay, ptr, idx, side)
     return Contacts(ci, cj, cbond, T, load, live, energy, ptr, idx, side, x_build)
 
 
