@@ -184,7 +184,8 @@ def model(a) -> dict:
     own = sim._owner
     ep = np.zeros((len(B.i) // BOND_LANES + 1, 2))
     t_b = _timed(bond_forces, sim._bond_ids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm,
-                 B.alive, B.load, B.crit, B.energy, B.bend, True, True, own, 0, ep)
+                 B.alive, B.load, B.crit, B.energy, B.bend, True, True, own, 0, ep, 0,
+                 P.F, P.M)
     T = C.T.copy()
     cp = np.zeros((len(C.i) // PAIR_CHUNK + 1, 2))
     t_c = _timed(contact_forces, P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive, False, T, Y,
@@ -193,7 +194,7 @@ def model(a) -> dict:
     nch = n // PARTICLE_CHUNK + 1
     t_p = _timed(integrate_particles, sim._part_ids, P, B, C, W, sim.ball_state.copy(),
                  sim.prm, sim.iprm, np.zeros((nch, 4)), np.zeros(nch, dtype=np.int64),
-                 sim._red[0, 1:])
+                 sim._red[0, 1:], False, 0)
     for arr, keep in zip((P.x, P.v, P.q, P.w), saved):
         arr[:] = keep
     t_rb = _timed(build_pairs, P.x, P.r, skin, rmax, reps=2)

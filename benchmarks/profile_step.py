@@ -27,6 +27,8 @@ def _median_ms(fn, reps):
 
 
 def profile(sim, reps):
+    import numba
+
     from silcsim.engine.bonds import BOND_LANES, bond_forces
     from silcsim.engine.contacts import PAIR_CHUNK, contact_forces
     from silcsim.engine.state import (
@@ -55,9 +57,16 @@ def profile(sim, reps):
     # copies: the timed stages must not move the state
     x = P.x.copy()
 
+    # as step_forces: on one thread the bonds add their loads to P.F, P.M directly
+    direct = numba.get_num_threads() == 1
+
     def bonds(record=False):
+        if direct:
+            P.F[:] = 0.0
+            P.M[:] = 0.0
         bond_forces(bids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive, B.load,
-                    B.crit, B.energy, B.bend, record, record, owner, 0, epart)
+                    B.crit, B.energy, B.bend, record, record, owner, 0, epart,
+                    len(bids) if direct else 0, P.F, P.M)
 
     T = C.T.copy()    # the timed calls update their own copy of the springs
 
@@ -70,7 +79,8 @@ def profile(sim, reps):
     def particles():
         saved = (P.x.copy(), P.v.copy(), P.q.copy(), P.w.copy())
         t0 = time.perf_counter()
-        integrate_particles(ids, P, B, C, W, sim.ball_state, prm, iprm, part, wcount, out)
+        integrate_particles(ids, P, B, C, W, sim.ball_state, prm, iprm, part, wcount, out,
+                            direct, len(B.i))
         dt = time.perf_counter() - t0
         for a, s in zip((P.x, P.v, P.q, P.w), saved):
             a[:] = s

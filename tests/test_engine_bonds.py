@@ -504,8 +504,19 @@ def test_vector_lanes_equal_the_scalar_bond_bit_for_bit():
     load = np.zeros((m, 9))
     crit, energy, bend = np.zeros(m), np.zeros(m), np.zeros(m)
     ep = np.zeros(((m + BOND_LANES - 1) // BOND_LANES, 2))
-    bond_forces(np.arange(m), x, q, r, bi, bj, D, mat, rows, alive, load, crit, energy, bend,
-                True, True, np.zeros(2 * m, dtype=np.int64), 0, ep)
+    args = (np.arange(m), x, q, r, bi, bj, D, mat, rows)
+    owner = np.zeros(2 * m, dtype=np.int64)
+    Fp, Mp = np.zeros((2 * m, 3)), np.zeros((2 * m, 3))
+    bond_forces(*args, alive, load, crit, energy, bend, True, True, owner, 0, ep, 0, Fp, Mp)
+    assert not Fp.any() and not Mp.any()
+    # the one-thread path adds the same loads to the particles instead (and, with
+    # `fields`, writes the rows too)
+    load2 = np.zeros_like(load)
+    bond_forces(*args, np.ones(m, dtype=np.uint8), load2, crit.copy(), energy.copy(),
+                bend.copy(), True, True, owner, 0, ep.copy(), m, Fp, Mp)
+    assert np.array_equal(load2, load)
+    assert np.array_equal(Fp[bi], load[:, :3]) and np.array_equal(Fp[bj], -load[:, :3])
+    assert np.array_equal(Mp[bi], load[:, 3:6]) and np.array_equal(Mp[bj], load[:, 6:])
     in_lanes = np.zeros(m, dtype=bool)
     for k in range(m):
         Y, G, C, CT = rows[mat[k]]

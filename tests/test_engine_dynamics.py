@@ -362,6 +362,45 @@ def test_one_and_two_threads_give_bit_identical_series():
         assert np.array_equal(a, b)
 
 
+def test_bond_loads_added_directly_or_through_rows_give_the_same_bits():
+    """The bond kernel adds the loads of its first `split` bonds straight to the particles
+    and writes rows for the rest, which the particle stage adds after them: any split
+    (0 on several threads, all on one) gives the same forces and the same step, bit for
+    bit, also after bonds have broken (the rows of broken bonds are skipped)."""
+    from silcsim.engine.bonds import BOND_LANES, bond_forces
+    from silcsim.engine.state import PARTICLE_CHUNK
+    from silcsim.engine.stepper import integrate_particles, intact_bonds
+
+    sim = impact_system()
+    sim.run(600)
+    P, B, C, W = sim.particles, sim.bonds, sim.contacts, sim.walls
+    ids = intact_bonds(B, sim._all_bonds)
+    assert (B.alive == 0).any() and len(ids) > 3 * BOND_LANES
+    n = len(P.r)
+    nch = (n + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
+    state0 = [a.copy() for a in (P.x, P.v, P.q, P.w)]
+    out = []
+    for split in (0, BOND_LANES, 3 * BOND_LANES, len(ids)):
+        for a, a0 in zip((P.x, P.v, P.q, P.w), state0):
+            a[:] = a0
+        P.F[:] = 0.0
+        P.M[:] = 0.0
+        B.load[:] = np.nan       # rows the particle stage must not read
+        ep = np.zeros(((len(ids) + BOND_LANES - 1) // BOND_LANES, 2))
+        bond_forces(ids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive.copy(),
+                    B.load, B.crit, B.energy, B.bend, True, False, sim._owner, 0, ep, split,
+                    P.F, P.M)
+        bsplit = ids[split] if split < len(ids) else len(B.i)
+        integrate_particles(sim._part_ids, P, B, C, W, sim.ball_state.copy(), sim.prm,
+                            sim.iprm, np.zeros((nch, 4)), np.zeros(nch, dtype=np.int64),
+                            np.zeros((n + 2, sim._red.shape[2])), split > 0, bsplit)
+        out.append([a.copy() for a in (P.F, P.M, P.x, P.v, P.q, P.w)] + [ep.sum(0)])
+    assert np.isfinite(out[0][0]).all() and np.abs(out[0][0]).max() > 0
+    for other in out[1:]:
+        for a, b in zip(out[0], other):
+            assert np.array_equal(a, b)
+
+
 def test_leaving_broken_bonds_out_of_the_kernels_changes_no_trajectory(monkeypatch):
     """Steps compute only the intact bonds (broken ones keep zero rows); computing every
     bond each step, broken ones through the scalar path, gives the same bits."""

@@ -6,6 +6,7 @@ and `bond_forces` (the threaded kernel over all bonds).
 """
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -466,23 +467,132 @@ def _lane_outputs(a, t, o, Y, G, iY, iG, iC, iCT):
         fn, fs, mt, mb, a[14, t], a[15, t], a[16, t], iY, iG, iC, iCT)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy,
+                bbend, record, fields, owner, me, epart, mrow, direct, Fp, Mp):
+    """Block blk of bond_forces: stage, evaluate the lanes, recompute the scalar lanes,
+    then either store the rows (`direct` False) or add the loads to Fp, Mp in bond
+    order (`direct`: one thread)."""
+    nb = len(ids)
+    lo = blk * BOND_LANES
+    m = min(nb, lo + BOND_LANES) - lo
+    a = np.empty((_N_IN, BOND_LANES))
+    o = np.empty((_N_OUT, BOND_LANES))
+    sc = np.empty(BOND_LANES, dtype=np.int64)
+    mine = np.empty(BOND_LANES, dtype=np.bool_)
+    m0 = mat[ids[lo]]
+    mixed = False
+    for t in range(m):
+        # unsigned indices: no negative-index fix-up on each of the ~26 loads
+        b = np.uint64(ids[lo + t])
+        i = np.uint64(bi[b])
+        j = np.uint64(bj[b])
+        for k in range(3):
+            a[k, t] = x[i, k]
+            a[3 + k, t] = x[j, k]
+            a[14 + k, t] = bD[b, k]
+        for k in range(4):
+            a[6 + k, t] = q[i, k]
+            a[10 + k, t] = q[j, k]
+        a[17, t] = r[i]
+        a[18, t] = r[j]
+        mixed |= mat[b] != m0
+        mine[t] = owner[i] == me
+    if mixed:
+        # the block's bonds are of several materials: their values per lane
+        for t in range(m):
+            for k in range(_N_IN - _S_MAT):
+                a[_S_MAT + k, t] = mrow[mat[ids[lo + t]], k]
+        for t in range(m):
+            _lane_outputs(a, t, o, a[_S_MAT, t], a[_S_MAT + 1, t], a[_S_MAT + 2, t],
+                          a[_S_MAT + 3, t], a[_S_MAT + 4, t], a[_S_MAT + 5, t])
+    else:
+        # one material (the usual case): its values for every lane, unstaged
+        Y, G, iY, iG, iC, iCT = (mrow[m0, 0], mrow[m0, 1], mrow[m0, 2], mrow[m0, 3],
+                                 mrow[m0, 4], mrow[m0, 5])
+        for t in range(m):
+            _lane_outputs(a, t, o, Y, G, iY, iG, iC, iCT)
+    # the few lanes the vector path does not cover (large angles, broken bonds)
+    # recomputed by the scalar function, whose values go back into the lanes' outputs
+    nsc = 0
+    for t in range(m):
+        if o[O_SCALAR, t] != 0.0 or not alive[ids[lo + t]]:
+            sc[nsc] = t
+            nsc += 1
+    for u in range(nsc):
+        t = sc[u]
+        b = ids[lo + t]
+        bond_step(b, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy, bbend)
+        for k in range(9):
+            o[O_F0 + k, t] = load[b, k]
+        o[O_CRIT, t] = crit[b]
+        o[O_E, t] = benergy[b]
+        o[O_BEND, t] = bbend[b]
+    if direct:
+        # one thread: each bond's loads added where the particle stage would gather
+        # them, in the same order (bond order = each particle's CSR order), so the
+        # same sums, without the rows
+        for t in range(m):
+            b = ids[lo + t]
+            if alive[b]:
+                i = np.uint64(bi[b])
+                j = np.uint64(bj[b])
+                for k in range(3):
+                    Fp[i, k] += o[O_F0 + k, t]
+                    Mp[i, k] += o[O_M10 + k, t]
+                    Fp[j, k] -= o[O_F0 + k, t]
+                    Mp[j, k] += o[O_M20 + k, t]
+                if o[O_CRIT, t] > 1.0:
+                    alive[b] = BOND_FAILING
+    if not direct or fields:
+        # (direct: the rows on a run's last step, for Simulation.bond_loads)
+        for t in range(m):
+            b = ids[lo + t]
+            for k in range(9):
+                load[b, k] = o[O_F0 + k, t]
+            if o[O_CRIT, t] > 1.0:
+                alive[b] = BOND_FAILING
+    if fields:
+        for t in range(m):
+            b = ids[lo + t]
+            crit[b] = o[O_CRIT, t]
+            benergy[b] = o[O_E, t]
+            bbend[b] = o[O_BEND, t]
+    if record:
+        esum = 0.0
+        bsum = 0.0
+        for t in range(m):
+            if mine[t]:
+                esum += o[O_E, t]
+                bsum += o[O_BEND, t]
+        epart[blk, 0] = esum
+        epart[blk, 1] = bsum
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy, bbend,
-                record, fields, owner, me, epart):
-    """Forces, moments and failure criteria of the bonds `ids` (SPEC 3.2), into their rows
-    of `load` (race-free, gathered per particle in a fixed order); bonds whose criterion
-    exceeds 1 are marked BOND_FAILING (removed at the start of the next step).
+                record, fields, owner, me, epart, split, Fp, Mp):
+    """Forces, moments and failure criteria of the bonds `ids` (SPEC 3.2); bonds whose
+    criterion exceeds 1 are marked BOND_FAILING (removed at the start of the next step).
+
+    The first `split` bonds of `ids` (whole blocks, or all of them) add their loads to
+    the particles' Fp, Mp, in bond order, on one thread; the others write their rows of
+    `load`, on the other threads, which the particle stage then adds in CSR order. A
+    particle's CSR is in bond order, so its sum is the same sequence of additions
+    whatever the split (0 on several threads, len(ids) on one): bit-identical results,
+    and on one thread the rows are neither written nor read.
 
     Blocks of BOND_LANES bonds: gather their inputs into contiguous lanes, evaluate all
     lanes branch-free (vectorised), recompute the few large-angle or broken bonds with
     the exact scalar function, scatter. With `record`, per block the sums of the bond
     energies (ESyS's stored energy, and mb^2/2kb: the part of the bending work it leaves
     out) over bonds whose first particle has owner `me` (epart[block] = (energy, bend));
-    with `fields` also the per-bond values crit, benergy and bbend (the kernels write
-    them on the last step of a run only: nothing inside a step reads them).
+    with `fields` also the per-bond values crit, benergy and bbend and every row (the
+    kernels write them on the last step of a run only: nothing inside a step reads them).
     """
     nb = len(ids)
     nblk = (nb + BOND_LANES - 1) // BOND_LANES
+    ndir = (split + BOND_LANES - 1) // BOND_LANES
     # the staged material values: the stiffness moduli and the reciprocals of the
     # criterion and energies (criterion_and_energies), once per material
     mrow = np.empty((mat_prm.shape[0], _N_IN - _S_MAT))
@@ -493,79 +603,20 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
         mrow[k, 3] = 1.0 / mat_prm[k, M_G]
         mrow[k, 4] = 1.0 / mat_prm[k, M_C]
         mrow[k, 5] = 1.0 / mat_prm[k, M_CT]
-    for blk in prange(nblk):
-        lo = blk * BOND_LANES
-        m = min(nb, lo + BOND_LANES) - lo
-        a = np.empty((_N_IN, BOND_LANES))
-        o = np.empty((_N_OUT, BOND_LANES))
-        sc = np.empty(BOND_LANES, dtype=np.int64)
-        mine = np.empty(BOND_LANES, dtype=np.bool_)
-        m0 = mat[ids[lo]]
-        mixed = False
-        for t in range(m):
-            b = ids[lo + t]
-            i = bi[b]
-            j = bj[b]
-            for k in range(3):
-                a[k, t] = x[i, k]
-                a[3 + k, t] = x[j, k]
-                a[14 + k, t] = bD[b, k]
-            for k in range(4):
-                a[6 + k, t] = q[i, k]
-                a[10 + k, t] = q[j, k]
-            a[17, t] = r[i]
-            a[18, t] = r[j]
-            mixed |= mat[b] != m0
-            mine[t] = owner[i] == me
-        if mixed:
-            # the block's bonds are of several materials: their values per lane
-            for t in range(m):
-                for k in range(_N_IN - _S_MAT):
-                    a[_S_MAT + k, t] = mrow[mat[ids[lo + t]], k]
-            for t in range(m):
-                _lane_outputs(a, t, o, a[_S_MAT, t], a[_S_MAT + 1, t], a[_S_MAT + 2, t],
-                              a[_S_MAT + 3, t], a[_S_MAT + 4, t], a[_S_MAT + 5, t])
+    # worker 0: the direct blocks, in order; the others share the row blocks
+    nrow = nblk - ndir
+    nw = 1 + min(nrow, max(1, numba.get_num_threads() - 1)) if ndir else \
+        min(max(nrow, 1), numba.get_num_threads())
+    nrw = nw - 1 if ndir else nw
+    for w in prange(nw):
+        if ndir and w == 0:
+            for blk in range(ndir):
+                _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
+                            benergy, bbend, record, fields, owner, me, epart, mrow, True,
+                            Fp, Mp)
         else:
-            # one material (the usual case): its values for every lane, unstaged
-            Y, G, iY, iG, iC, iCT = (mrow[m0, 0], mrow[m0, 1], mrow[m0, 2], mrow[m0, 3],
-                                     mrow[m0, 4], mrow[m0, 5])
-            for t in range(m):
-                _lane_outputs(a, t, o, Y, G, iY, iG, iC, iCT)
-        # the lanes' rows stored as they are, then the few lanes the vector path does
-        # not cover (large angles, broken bonds) recomputed over them by the scalar
-        # function, whose values go back into the lanes' outputs: no branch in the stores
-        nsc = 0
-        for t in range(m):
-            if o[O_SCALAR, t] != 0.0 or not alive[ids[lo + t]]:
-                o[O_CRIT, t] = 0.0
-                sc[nsc] = t
-                nsc += 1
-        for t in range(m):
-            b = ids[lo + t]
-            for k in range(9):
-                load[b, k] = o[O_F0 + k, t]
-            if o[O_CRIT, t] > 1.0:
-                alive[b] = BOND_FAILING
-        for u in range(nsc):
-            t = sc[u]
-            b = ids[lo + t]
-            bond_step(b, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy,
-                      bbend)
-            o[O_CRIT, t] = crit[b]
-            o[O_E, t] = benergy[b]
-            o[O_BEND, t] = bbend[b]
-        if fields:
-            for t in range(m):
-                b = ids[lo + t]
-                crit[b] = o[O_CRIT, t]
-                benergy[b] = o[O_E, t]
-                bbend[b] = o[O_BEND, t]
-        if record:
-            esum = 0.0
-            bsum = 0.0
-            for t in range(m):
-                if mine[t]:
-                    esum += o[O_E, t]
-                    bsum += o[O_BEND, t]
-            epart[blk, 0] = esum
-            epart[blk, 1] = bsum
+            u = w - 1 if ndir else w
+            for blk in range(ndir + u * nrow // nrw, ndir + (u + 1) * nrow // nrw):
+                _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
+                            benergy, bbend, record, fields, owner, me, epart, mrow, False,
+                            Fp, Mp)

@@ -17,6 +17,7 @@ particles, bonds and pairs, with communication between them:
 """
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -320,13 +321,27 @@ def gather_loads(lo, hi, idx, side, load, live, fx, fy, fz, mx, my, mz):
 
 @njit(cache=True, inline="always")
 def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
-                  use_contacts, rod_contact, d_bottom, d_top):
+                  use_contacts, rod_contact, d_bottom, d_top, direct, bsplit):
     """Gather the loads on particle i (its bonds, then its live contacts), add
-    rod, ball and gravity, integrate (SPEC 3.1). Returns its wall and ball terms (rod
-    force and energy, ball force and energy, top platen force) and its kinetic,
-    rotational and gravity energies and squared displacement since the last build."""
-    fx, fy, fz, mx, my, mz = gather_loads(B.ptr[i], B.ptr[i + 1], B.idx, B.side, B.load,
-                                          B.alive, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    rod, ball and gravity, integrate (SPEC 3.1). With `direct` the bond kernel has
+    already summed the bonds before bond `bsplit` into Fp[i], Mp[i], and the rows of
+    the others follow (bond_forces). Returns its wall and ball terms (rod force and
+    energy, ball force and energy, top platen force) and its kinetic, rotational and
+    gravity energies and squared displacement since the last build."""
+    lo = B.ptr[i]
+    hi = B.ptr[i + 1]
+    if direct:
+        fx, fy, fz = Fp[i, 0], Fp[i, 1], Fp[i, 2]
+        mx, my, mz = Mp[i, 0], Mp[i, 1], Mp[i, 2]
+        # the entries in bond order: the rows are those from bond bsplit on
+        s = hi
+        while s > lo and B.idx[s - 1] >= bsplit:
+            s -= 1
+        lo = s
+    else:
+        fx, fy, fz, mx, my, mz = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    fx, fy, fz, mx, my, mz = gather_loads(lo, hi, B.idx, B.side, B.load, B.alive,
+                                          fx, fy, fz, mx, my, mz)
     if use_contacts:
         fx, fy, fz, mx, my, mz = gather_loads(C.ptr[i], C.ptr[i + 1], C.idx, C.side, C.load,
                                               C.live, fx, fy, fz, mx, my, mz)
@@ -402,7 +417,7 @@ def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, 
 
 
 @njit(cache=True, parallel=True)
-def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out):
+def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, direct, bsplit):
     """particle_step for the particles `ids`, in chunks of PARTICLE_CHUNK: per chunk the
     dense sums part[c] = (kinetic, rotational, gravity energy, max squared displacement),
     and the rows of its particles touching a wall or the ball written to out[1 + lo:]
@@ -432,7 +447,7 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out):
             i = ids[s]
             fr, er, bfx, bfy, bfz, be, ft, kei, kri, pei, d2 = particle_step(
                 i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
-                use_contacts, rod_contact, d_bottom, d_top)
+                use_contacts, rod_contact, d_bottom, d_top, direct, bsplit)
             ke += kei
             krot += kri
             pe += pei
@@ -468,8 +483,19 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
     own criterion and energies are written (bond_forces)."""
     nbid = len(bond_ids)
     epart = np.zeros((max(1, (nbid + BOND_LANES - 1) // BOND_LANES), 2))
+    # one thread adds the loads of the first bonds (all of them, on one thread) to the
+    # particles directly; the others write rows that the particle stage adds after
+    # them (bond_forces: the same sums either way, without writing and reading rows)
+    nthr = numba.get_num_threads()
+    split = nbid if nthr == 1 else (nbid // BOND_LANES // nthr) * BOND_LANES
+    # the first bond the particle stage gathers from the rows
+    bsplit = bond_ids[split] if split < nbid else len(B.i)
+    if split:
+        P.F[:, :] = 0.0
+        P.M[:, :] = 0.0
     bond_forces(bond_ids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive, B.load,
-                B.crit, B.energy, B.bend, record, fields, owner, me, epart)
+                B.crit, B.energy, B.bend, record, fields, owner, me, epart, split, P.F,
+                P.M)
     use_contacts = iprm[I_CONTACTS] != 0
     cpart = np.zeros((max(1, (len(C.i) + PAIR_CHUNK - 1) // PAIR_CHUNK), 2))
     if use_contacts:
@@ -481,7 +507,8 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
     nch = (n + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
     part = np.zeros((max(nch, 1), 4))
     wcount = np.zeros(max(nch, 1), dtype=np.int64)
-    integrate_particles(part_ids, P, B, C, W, ball, prm, iprm, part, wcount, out)
+    integrate_particles(part_ids, P, B, C, W, ball, prm, iprm, part, wcount, out,
+                        split > 0, bsplit)
     row = 1
     for ch in range(nch):
         lo = 1 + ch * PARTICLE_CHUNK
