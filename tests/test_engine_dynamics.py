@@ -369,7 +369,7 @@ def test_bond_loads_added_directly_or_through_rows_give_the_same_bits():
     bit, also after bonds have broken (the rows of broken bonds are skipped)."""
     from silcsim.engine.bonds import BOND_LANES, bond_forces
     from silcsim.engine.state import PARTICLE_CHUNK
-    from silcsim.engine.stepper import integrate_particles, intact_bonds
+    from silcsim.engine.stepper import intact_bonds, integrate_particles
 
     sim = impact_system()
     sim.run(600)
