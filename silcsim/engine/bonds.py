@@ -6,7 +6,6 @@ and `bond_forces` (the threaded kernel over all bonds).
 """
 import math
 
-import numba
 import numpy as np
 from numba import njit, prange
 
@@ -576,11 +575,11 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
     criterion exceeds 1 are marked BOND_FAILING (removed at the start of the next step).
 
     The first `split` bonds of `ids` (whole blocks, or all of them) add their loads to
-    the particles' Fp, Mp, in bond order, on one thread; the others write their rows of
-    `load`, on the other threads, which the particle stage then adds in CSR order. A
-    particle's CSR is in bond order, so its sum is the same sequence of additions
-    whatever the split (0 on several threads, len(ids) on one): bit-identical results,
-    and on one thread the rows are neither written nor read.
+    the particles' Fp, Mp in bond order, sequentially; the others write their rows of
+    `load`, threaded, which the particle stage then adds in CSR order. A particle's CSR
+    is in bond order, so its sum is the same sequence of additions whatever the split
+    (step_forces: all on one thread, none on several): bit-identical results, and on
+    one thread the rows are neither written nor read.
 
     Blocks of BOND_LANES bonds: gather their inputs into contiguous lanes, evaluate all
     lanes branch-free (vectorised), recompute the few large-angle or broken bonds with
@@ -603,20 +602,11 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
         mrow[k, 3] = 1.0 / mat_prm[k, M_G]
         mrow[k, 4] = 1.0 / mat_prm[k, M_C]
         mrow[k, 5] = 1.0 / mat_prm[k, M_CT]
-    # worker 0: the direct blocks, in order; the others share the row blocks
-    nrow = nblk - ndir
-    nw = 1 + min(nrow, max(1, numba.get_num_threads() - 1)) if ndir else \
-        min(max(nrow, 1), numba.get_num_threads())
-    nrw = nw - 1 if ndir else nw
-    for w in prange(nw):
-        if ndir and w == 0:
-            for blk in range(ndir):
-                _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
-                            benergy, bbend, record, fields, owner, me, epart, mrow, True,
-                            Fp, Mp)
-        else:
-            u = w - 1 if ndir else w
-            for blk in range(ndir + u * nrow // nrw, ndir + (u + 1) * nrow // nrw):
-                _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
-                            benergy, bbend, record, fields, owner, me, epart, mrow, False,
-                            Fp, Mp)
+    # the direct blocks in order on this thread, then the row blocks threaded (one
+    # thread: all direct; several: all rows, whose blocks balance over the threads)
+    for blk in range(ndir):
+        _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy,
+                    bbend, record, fields, owner, me, epart, mrow, True, Fp, Mp)
+    for blk in prange(ndir, nblk):
+        _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy,
+                    bbend, record, fields, owner, me, epart, mrow, False, Fp, Mp)

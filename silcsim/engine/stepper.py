@@ -483,11 +483,9 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
     own criterion and energies are written (bond_forces)."""
     nbid = len(bond_ids)
     epart = np.zeros((max(1, (nbid + BOND_LANES - 1) // BOND_LANES), 2))
-    # one thread adds the loads of the first bonds (all of them, on one thread) to the
-    # particles directly; the others write rows that the particle stage adds after
-    # them (bond_forces: the same sums either way, without writing and reading rows)
-    nthr = numba.get_num_threads()
-    split = nbid if nthr == 1 else (nbid // BOND_LANES // nthr) * BOND_LANES
+    # on one thread the bonds add their loads to the particles directly; on several
+    # they write rows that the particle stage gathers (bond_forces: the same sums)
+    split = nbid if numba.get_num_threads() == 1 else 0
     # the first bond the particle stage gathers from the rows
     bsplit = bond_ids[split] if split < nbid else len(B.i)
     if split:
