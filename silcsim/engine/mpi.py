@@ -568,8 +568,9 @@ class ParallelSimulation(Simulation):
         self.istate[IS_NREBUILD] += 1
 
     # --- running --------------------------------------------------------------------------------
-    def _set_threads(self):
-        """threads > 0: that many per rank; 0: the node's cores shared by its ranks."""
+    def _set_threads(self) -> int:
+        """threads > 0: that many per rank; 0: the node's cores shared by its ranks.
+        Returns the count."""
         nmax = numba.config.NUMBA_NUM_THREADS
         if self.threads and self.threads > 0:
             n = min(int(self.threads), nmax)
@@ -584,10 +585,11 @@ class ParallelSimulation(Simulation):
             if len(self.particles.r) / self.nranks < SMALL_SYSTEM:
                 n = 1
         numba.set_num_threads(n)
+        return n
 
     def run(self, nsteps: int) -> None:
         """Advance nsteps time steps (collective), recording every `record_every` steps."""
-        self._set_threads()
+        one_thread = self._set_threads() == 1
         if not self._distributed:
             self._decompose()
         tm = self.timing
@@ -622,7 +624,7 @@ class ParallelSimulation(Simulation):
             nred = step_forces(self.particles, self.bonds, self.contacts, self.walls,
                                self.ball_state, self.prm, self.iprm, self.owned,
                                act[:nbond], self.owner, self.rank, nbrk, record,
-                               s == nsteps - 1, self._red_local)
+                               s == nsteps - 1, one_thread, self._red_local)
             red = self._red_local[:nred]
             t1 = clock()
             reqs = self._ghost_start()

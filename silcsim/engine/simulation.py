@@ -349,19 +349,20 @@ class Simulation:
         """Make the full state current in this process: nothing to do in a serial run (an
         MPI run's ParallelSimulation collects its ranks' particles here)."""
 
-    def _set_threads(self):
+    def _set_threads(self) -> int:
         """threads > 0: that many; 0 (auto): all cores, but one for small systems, where
-        starting parallel regions costs more than they save."""
+        starting parallel regions costs more than they save. Returns the count."""
         n = numba.config.NUMBA_NUM_THREADS
         if self.threads and self.threads > 0:
             n = min(int(self.threads), n)
         elif len(self.particles.r) < SMALL_SYSTEM:
             n = 1
         numba.set_num_threads(n)
+        return n
 
     def run(self, nsteps: int) -> None:
         """Advance nsteps time steps, recording every `record_every` steps."""
-        self._set_threads()
+        one_thread = self._set_threads() == 1
         left = int(nsteps)
         while left > 0:
             # the bonds the steps compute: the intact ones (a function of the state
@@ -371,7 +372,8 @@ class Simulation:
                                             self.walls, self.ball_state, self.prm, self.iprm,
                                             self.istate, self.step, left, self._rec,
                                             self.record_every, 0, self._part_ids,
-                                            self._bond_ids, self._owner, self._red)
+                                            self._bond_ids, self._owner, self._red,
+                                            one_thread)
             self.contacts = C
             self.step += done
             left -= done

@@ -17,7 +17,6 @@ particles, bonds and pairs, with communication between them:
 """
 import math
 
-import numba
 import numpy as np
 from numba import njit, prange
 
@@ -474,18 +473,20 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, dir
 
 @njit(cache=True)
 def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk, record,
-                fields, out):
+                fields, direct, out):
     """Stage 2: the loads of the bonds `bond_ids` and of the contact list, then the
     particles `part_ids`. Fills the reduction block `out` (len(part_ids) + 1 rows at
     least): out[0] the dense sums, out[1:nrows] the wall/ball rows in particle order.
     Returns nrows. With `record` the bond and contact energies are summed too (over
     the bonds and pairs whose first particle has owner `me`); with `fields` the bonds'
-    own criterion and energies are written (bond_forces)."""
+    own criterion and energies are written (bond_forces); `direct`: the run is on one
+    thread (the bonds' loads go straight to the particles)."""
     nbid = len(bond_ids)
     epart = np.zeros((max(1, (nbid + BOND_LANES - 1) // BOND_LANES), 2))
-    # on one thread the bonds add their loads to the particles directly; on several
-    # they write rows that the particle stage gathers (bond_forces: the same sums)
-    split = nbid if numba.get_num_threads() == 1 else 0
+    # on one thread (`direct`) the bonds add their loads to the particles directly; on
+    # several they write rows that the particle stage gathers (bond_forces: the same
+    # sums)
+    split = nbid if direct else 0
     # the first bond the particle stage gathers from the rows
     bsplit = bond_ids[split] if split < nbid else len(B.i)
     if split:
@@ -604,7 +605,7 @@ def step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
 # --- the serial run ----------------------------------------------------------------------
 @njit(cache=True)
 def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, nrec,
-            part_ids, bond_ids, owner, red):
+            part_ids, bond_ids, owner, red, direct):
     """Run up to nsteps steps from global step index step0 over all particles (the three
     stages back to back; bond_ids: the intact bonds, `intact_bonds`, compacted in place
     as bonds break; red is the (1, N + 2, RED_W) reduction buffer).
@@ -630,7 +631,7 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
             istate[IS_NREBUILD] += 1
         record = k % rec_every == 0
         red[0, 0, 0] = step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids[:nbond],
-                                   owner, 0, nbrk, record, s == nsteps - 1, blk)
+                                   owner, 0, nbrk, record, s == nsteps - 1, direct, blk)
         status, nrec = step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every,
                                 dyb, nb)
         if status == ST_BLOWUP:
