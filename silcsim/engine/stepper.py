@@ -9,8 +9,9 @@ particles, bonds and pairs, with communication between them:
    rebuild (serial: `rebuild_contacts`; MPI: migration and halo first).
 2. `step_forces`: bonds, contacts (each pair's loads into its row), then per
    particle: gather its rows through its CSR (bonds, then contacts: a fixed order, so the
-   result does not depend on the thread count or the decomposition), rod, ball,
-   gravity, integrate (semi-implicit Euler); fill the step's reduction block.
+   result does not depend on the thread count or the decomposition; on one thread the
+   bonds add their loads to the particles in that same order instead of writing rows),
+   rod, ball, gravity, integrate (semi-implicit Euler); fill the step's reduction block.
    (MPI: refresh the ghosts, all-gather the reduction blocks.)
 3. `step_end`: combine the reduction blocks, move a free ball, set the rebuild
    trigger, check for blow-up, record.
