@@ -541,16 +541,15 @@ def _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, 
                     Mp[i, k] += o[O_M10 + k, t]
                     Fp[j, k] -= o[O_F0 + k, t]
                     Mp[j, k] += o[O_M20 + k, t]
-                if o[O_CRIT, t] > 1.0:
-                    alive[b] = BOND_FAILING
     if not direct or fields:
         # (direct: the rows on a run's last step, for Simulation.bond_loads)
         for t in range(m):
             b = ids[lo + t]
             for k in range(9):
                 load[b, k] = o[O_F0 + k, t]
-            if o[O_CRIT, t] > 1.0:
-                alive[b] = BOND_FAILING
+    for t in range(m):
+        if o[O_CRIT, t] > 1.0:
+            alive[ids[lo + t]] = BOND_FAILING
     if fields:
         for t in range(m):
             b = ids[lo + t]
