@@ -158,7 +158,7 @@ def model(a) -> dict:
 
     sys.path.insert(0, str(HERE))
     from silcsim.engine import Ball, Material, Rod, Simulation
-    from silcsim.engine.bonds import BOND_LANES, bond_forces
+    from silcsim.engine.bonds import BOND_LANES, bond_forces, part_bounds
     from silcsim.engine.contacts import PAIR_CHUNK, contact_forces
     from silcsim.engine.mpi import GHOST_W, RED_W, _box_of, _halo_targets, grid_counts
     from silcsim.engine.neighbours import build_pairs
@@ -183,9 +183,11 @@ def model(a) -> dict:
     skin = sim.skin
     own = sim._owner
     ep = np.zeros((len(B.i) // BOND_LANES + 1, 2))
+    # one rank, one thread: every bond adds its loads to the particles directly
+    gather = np.zeros(n, dtype=np.uint8)
     t_b = _timed(bond_forces, sim._bond_ids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm,
-                 B.alive, B.load, B.crit, B.energy, B.bend, True, True, own, 0, ep, 0,
-                 P.F, P.M)
+                 B.alive, B.load, B.crit, B.energy, B.bend, True, True, own, 0, ep,
+                 part_bounds(len(sim._bond_ids), 1), gather, P.F, P.M)
     T = C.T.copy()
     cp = np.zeros((len(C.i) // PAIR_CHUNK + 1, 2))
     t_c = _timed(contact_forces, P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive, False, T, Y,
@@ -194,7 +196,7 @@ def model(a) -> dict:
     nch = n // PARTICLE_CHUNK + 1
     t_p = _timed(integrate_particles, sim._part_ids, P, B, C, W, sim.ball_state.copy(),
                  sim.prm, sim.iprm, np.zeros((nch, 4)), np.zeros(nch, dtype=np.int64),
-                 sim._red[0, 1:], False, 0)
+                 sim._red[0, 1:], True, gather)
     for arr, keep in zip((P.x, P.v, P.q, P.w), saved):
         arr[:] = keep
     t_rb = _timed(build_pairs, P.x, P.r, skin, rmax, reps=2)

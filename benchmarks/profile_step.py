@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 
 import numpy as np
@@ -29,7 +30,7 @@ def _median_ms(fn, reps):
 def profile(sim, reps):
     import numba
 
-    from silcsim.engine.bonds import BOND_LANES, bond_forces
+    from silcsim.engine.bonds import BOND_LANES, bond_forces, part_bounds, shared_particles
     from silcsim.engine.contacts import PAIR_CHUNK, contact_forces
     from silcsim.engine.state import (
         I_CONTACT_DELAY,
@@ -57,16 +58,20 @@ def profile(sim, reps):
     # copies: the timed stages must not move the state
     x = P.x.copy()
 
-    # as step_forces: on one thread the bonds add their loads to P.F, P.M directly
-    direct = numba.get_num_threads() == 1
+    # as step_forces: one part of the bonds per thread, each adding its loads to P.F,
+    # P.M directly but for the particles where two parts meet (gathered from the rows)
+    nparts = numba.get_num_threads()
+    bounds = part_bounds(nb, nparts)
+    gather = np.zeros(len(P.r), dtype=np.uint8)
+    shared_particles(bids, B.i, B.j, bounds, gather)
+    print(f"particles gathering rows: {int(gather.sum())} of {len(P.r)}", file=sys.stderr)
 
     def bonds(record=False):
-        if direct:
-            P.F[:] = 0.0
-            P.M[:] = 0.0
+        P.F[:] = 0.0
+        P.M[:] = 0.0
         bond_forces(bids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive, B.load,
-                    B.crit, B.energy, B.bend, record, record, owner, 0, epart,
-                    len(bids) if direct else 0, P.F, P.M)
+                    B.crit, B.energy, B.bend, record, record, owner, 0, epart, bounds,
+                    gather, P.F, P.M)
 
     T = C.T.copy()    # the timed calls update their own copy of the springs
 
@@ -80,7 +85,7 @@ def profile(sim, reps):
         saved = (P.x.copy(), P.v.copy(), P.q.copy(), P.w.copy())
         t0 = time.perf_counter()
         integrate_particles(ids, P, B, C, W, sim.ball_state, prm, iprm, part, wcount, out,
-                            direct, len(B.i))
+                            True, gather)
         dt = time.perf_counter() - t0
         for a, s in zip((P.x, P.v, P.q, P.w), saved):
             a[:] = s

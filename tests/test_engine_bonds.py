@@ -477,6 +477,7 @@ def test_vector_lanes_equal_the_scalar_bond_bit_for_bit():
         brittle_beam_bond,
         criterion_and_energies,
         material_rows,
+        part_bounds,
     )
 
     rng = np.random.default_rng(3)
@@ -507,13 +508,16 @@ def test_vector_lanes_equal_the_scalar_bond_bit_for_bit():
     args = (np.arange(m), x, q, r, bi, bj, D, mat, rows)
     owner = np.zeros(2 * m, dtype=np.int64)
     Fp, Mp = np.zeros((2 * m, 3)), np.zeros((2 * m, 3))
-    bond_forces(*args, alive, load, crit, energy, bend, True, True, owner, 0, ep, 0, Fp, Mp)
+    gather = np.zeros(2 * m, dtype=np.uint8)
+    bond_forces(*args, alive, load, crit, energy, bend, True, True, owner, 0, ep,
+                np.zeros(0, dtype=np.int64), gather, Fp, Mp)
     assert not Fp.any() and not Mp.any()
-    # the one-thread path adds the same loads to the particles instead (and, with
+    # the one-part path adds the same loads to the particles instead (and, with
     # `fields`, writes the rows too)
     load2 = np.zeros_like(load)
     bond_forces(*args, np.ones(m, dtype=np.uint8), load2, crit.copy(), energy.copy(),
-                bend.copy(), True, True, owner, 0, ep.copy(), m, Fp, Mp)
+                bend.copy(), True, True, owner, 0, ep.copy(), part_bounds(m, 1), gather,
+                Fp, Mp)
     assert np.array_equal(load2, load)
     assert np.array_equal(Fp[bi], load[:, :3]) and np.array_equal(Fp[bj], -load[:, :3])
     assert np.array_equal(Mp[bi], load[:, 3:6]) and np.array_equal(Mp[bj], load[:, 6:])

@@ -363,11 +363,19 @@ def test_one_and_two_threads_give_bit_identical_series():
 
 
 def test_bond_loads_added_directly_or_through_rows_give_the_same_bits():
-    """The bond kernel adds the loads of its first `split` bonds straight to the particles
-    and writes rows for the rest, which the particle stage adds after them: any split
-    (0 on several threads, all on one) gives the same forces and the same step, bit for
-    bit, also after bonds have broken (the rows of broken bonds are skipped)."""
-    from silcsim.engine.bonds import BOND_LANES, bond_forces
+    """The bond kernel runs its bonds in parts (one per thread), each adding its loads
+    straight to the particles but for those with bonds in several parts, which add up
+    the rows in the particle stage: any number of parts, the all-rows path, and any
+    choice of which particles gather (one part: no race) give the same forces and the
+    same step, bit for bit, also after bonds have broken (the rows of broken bonds are
+    skipped)."""
+    from silcsim.engine.bonds import (
+        BOND_LANES,
+        bond_forces,
+        part_bounds,
+        part_cuts,
+        shared_particles,
+    )
     from silcsim.engine.state import PARTICLE_CHUNK
     from silcsim.engine.stepper import intact_bonds, integrate_particles
 
@@ -379,8 +387,18 @@ def test_bond_loads_added_directly_or_through_rows_give_the_same_bits():
     n = len(P.r)
     nch = (n + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
     state0 = [a.copy() for a in (P.x, P.v, P.q, P.w)]
+    rng = np.random.default_rng(5)
+    cases = [(np.zeros(0, dtype=np.int64), None)]                 # every particle: rows
+    cases += [(part_bounds(len(ids), k), None) for k in (1, 2, 3, 7)]
+    cases += [(part_bounds(len(ids), 1), rng.integers(0, 2, n).astype(np.uint8))]
     out = []
-    for split in (0, BOND_LANES, 3 * BOND_LANES, len(ids)):
+    shared = []
+    for bounds, gather in cases:
+        if gather is None:
+            gather = np.zeros(n, dtype=np.uint8)
+            if len(bounds):
+                shared_particles(part_cuts(ids, bounds), B.ptr, B.idx, gather)
+                shared.append(int(gather.sum()))
         for a, a0 in zip((P.x, P.v, P.q, P.w), state0):
             a[:] = a0
         P.F[:] = 0.0
@@ -388,17 +406,54 @@ def test_bond_loads_added_directly_or_through_rows_give_the_same_bits():
         B.load[:] = np.nan       # rows the particle stage must not read
         ep = np.zeros(((len(ids) + BOND_LANES - 1) // BOND_LANES, 2))
         bond_forces(ids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive.copy(),
-                    B.load, B.crit, B.energy, B.bend, True, False, sim._owner, 0, ep, split,
-                    P.F, P.M)
-        bsplit = ids[split] if split < len(ids) else len(B.i)
+                    B.load, B.crit, B.energy, B.bend, True, False, sim._owner, 0, ep,
+                    bounds, gather, P.F, P.M)
         integrate_particles(sim._part_ids, P, B, C, W, sim.ball_state.copy(), sim.prm,
                             sim.iprm, np.zeros((nch, 4)), np.zeros(nch, dtype=np.int64),
-                            np.zeros((n + 2, sim._red.shape[2])), split > 0, bsplit)
+                            np.zeros((n + 2, sim._red.shape[2])), len(bounds) > 0, gather)
         out.append([a.copy() for a in (P.F, P.M, P.x, P.v, P.q, P.w)] + [ep.sum(0)])
+    assert shared[0] == 0 and 0 < shared[1] < shared[3] < n, shared
     assert np.isfinite(out[0][0]).all() and np.abs(out[0][0]).max() > 0
     for other in out[1:]:
         for a, b in zip(out[0], other):
             assert np.array_equal(a, b)
+
+
+def test_shared_particles_are_those_whose_bonds_span_a_cut():
+    """shared_particles flags every particle whose bonds fall in more than one part of
+    the bond list (the ones two threads would both add to), and only those whose bonds
+    (broken ones included) span a cut between parts; the flags stay valid as the list of
+    intact bonds shrinks, as long as the cuts stay."""
+    from silcsim.engine.bonds import part_bounds, part_cuts, shared_particles
+    from silcsim.engine.neighbours import adjacency
+
+    rng = np.random.default_rng(11)
+    n, m = 300, 2000
+    bi = rng.integers(0, n - 1, m)
+    bj = bi + rng.integers(1, 30, m).clip(max=n - 1 - bi)
+    o = np.lexsort((bj, bi))          # near neighbours, in order: a packed specimen's list
+    bi, bj = bi[o], bj[o]
+    ptr, idx, _ = adjacency(n, bi, bj)
+    ids = np.sort(rng.choice(m, 1500, replace=False))             # a compacted list
+    for k in (1, 2, 3, 5):
+        bounds = part_bounds(len(ids), k)
+        assert bounds[0] == 0 and bounds[-1] == len(ids) and (np.diff(bounds) >= 0).all()
+        cuts = part_cuts(ids, bounds)
+        gather = np.full(n, 7, dtype=np.uint8)
+        shared_particles(cuts, ptr, idx, gather)
+        parts = [set() for _ in range(n)]
+        for t in range(k):
+            for b in ids[bounds[t]:bounds[t + 1]]:
+                parts[bi[b]].add(t)
+                parts[bj[b]].add(t)
+        in_two = np.array([len(p) > 1 for p in parts])
+        assert not (in_two & (gather == 0)).any(), k               # no race
+        spans = np.zeros(n, dtype=bool)
+        for p in range(n):
+            mine = np.flatnonzero((bi == p) | (bj == p))
+            spans[p] = len(mine) > 0 and any(mine.min() < c <= mine.max() for c in cuts)
+        assert np.array_equal(gather.astype(bool), spans), k
+        assert (k == 1) == (gather.sum() == 0) and gather.sum() < n // 2, k
 
 
 def test_leaving_broken_bonds_out_of_the_kernels_changes_no_trajectory(monkeypatch):

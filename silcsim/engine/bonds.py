@@ -468,10 +468,11 @@ def _lane_outputs(a, t, o, Y, G, iY, iG, iC, iCT):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy,
-                bbend, record, fields, owner, me, epart, mrow, direct, Fp, Mp):
+                bbend, record, fields, owner, me, epart, mrow, direct, gather, Fp, Mp):
     """Block blk of bond_forces: stage, evaluate the lanes, recompute the scalar lanes,
     then either store the rows (`direct` False) or add the loads to Fp, Mp in bond
-    order (`direct`: one thread)."""
+    order at the ends whose particle does not `gather` its rows, and store the rows of
+    the bonds with an end that does (`direct`)."""
     nb = len(ids)
     lo = blk * BOND_LANES
     m = min(nb, lo + BOND_LANES) - lo
@@ -528,19 +529,28 @@ def _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, 
         o[O_E, t] = benergy[b]
         o[O_BEND, t] = bbend[b]
     if direct:
-        # one thread: each bond's loads added where the particle stage would gather
-        # them, in the same order (bond order = each particle's CSR order), so the
-        # same sums, without the rows
+        # each bond's loads added where the particle stage would gather them, in the
+        # same order (bond order = each particle's CSR order), so the same sums,
+        # without the rows; a particle whose bonds lie in several threads' parts
+        # (`gather`) takes its loads from the rows instead
         for t in range(m):
             b = ids[lo + t]
             if alive[b]:
                 i = np.uint64(bi[b])
                 j = np.uint64(bj[b])
-                for k in range(3):
-                    Fp[i, k] += o[O_F0 + k, t]
-                    Mp[i, k] += o[O_M10 + k, t]
-                    Fp[j, k] -= o[O_F0 + k, t]
-                    Mp[j, k] += o[O_M20 + k, t]
+                gi = gather[i] != 0
+                gj = gather[j] != 0
+                if not gi:
+                    for k in range(3):
+                        Fp[i, k] += o[O_F0 + k, t]
+                        Mp[i, k] += o[O_M10 + k, t]
+                if not gj:
+                    for k in range(3):
+                        Fp[j, k] -= o[O_F0 + k, t]
+                        Mp[j, k] += o[O_M20 + k, t]
+                if (gi or gj) and not fields:
+                    for k in range(9):
+                        load[b, k] = o[O_F0 + k, t]
     if not direct or fields:
         # (direct: the rows on a run's last step, for Simulation.bond_loads)
         for t in range(m):
@@ -567,18 +577,65 @@ def _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, 
         epart[blk, 1] = bsum
 
 
+@njit(cache=True)
+def part_cuts(ids, bounds):
+    """The first bond of each part of `ids` but the first (a sorted list: part t holds
+    the bonds cuts[t-1] <= b < cuts[t]); past the end for an empty part."""
+    nb = len(ids)
+    cuts = np.empty(max(len(bounds) - 2, 0), dtype=np.int64)
+    for t in range(len(cuts)):
+        s = bounds[t + 1]
+        cuts[t] = ids[s] if s < nb else np.iinfo(np.int64).max
+    return cuts
+
+
+@njit(cache=True)
+def shared_particles(cuts, ptr, idx, gather):
+    """gather[p] = 1 where the bonds of particle p may fall in two parts of the bond
+    list (part_cuts): its CSR (ptr, idx, in bond order) spans a cut. bond_forces' parts
+    run on different threads, so such a particle takes its bond loads from the rows,
+    the others have theirs added directly; 0 elsewhere. Every bond of the CSR counts
+    (broken ones too), so the flags stay valid however the list of intact bonds
+    shrinks, as long as the cuts do not move."""
+    for p in range(len(gather)):
+        lo = ptr[p]
+        hi = ptr[p + 1]
+        g = 0
+        if hi > lo:
+            first = idx[lo]
+            last = idx[hi - 1]
+            for c in cuts:
+                if first < c <= last:
+                    g = 1
+        gather[p] = g
+
+
+@njit(cache=True)
+def part_bounds(nb, nparts):
+    """Positions splitting nb bonds into nparts parts of whole blocks (BOND_LANES),
+    as even as whole blocks allow: bounds[t]..bounds[t+1]-1 is part t."""
+    nblk = (nb + BOND_LANES - 1) // BOND_LANES
+    bounds = np.empty(nparts + 1, dtype=np.int64)
+    for t in range(nparts + 1):
+        bounds[t] = min(nb, (t * nblk // nparts) * BOND_LANES)
+    return bounds
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy, bbend,
-                record, fields, owner, me, epart, split, Fp, Mp):
+                record, fields, owner, me, epart, bounds, gather, Fp, Mp):
     """Forces, moments and failure criteria of the bonds `ids` (SPEC 3.2); bonds whose
     criterion exceeds 1 are marked BOND_FAILING (removed at the start of the next step).
 
-    The first `split` bonds of `ids` (whole blocks, or all of them) add their loads to
-    the particles' Fp, Mp in bond order, sequentially; the others write their rows of
-    `load`, threaded, which the particle stage then adds in CSR order. A particle's CSR
-    is in bond order, so its sum is the same sequence of additions whatever the split
-    (step_forces: all on one thread, none on several): bit-identical results, and on
-    one thread the rows are neither written nor read.
+    With `bounds` (part_bounds: len(bounds) - 1 parts of whole blocks, one thread
+    each), each part walks its bonds in order and adds their loads to Fp, Mp (zeroed
+    by the caller) at the ends whose particle lies in no other part; a particle with
+    bonds in several parts (`gather`, shared_particles) takes them from the rows of
+    `load`, which the particle stage adds in CSR order. A particle's CSR is in bond
+    order, so either way its sum is the same sequence of additions: bit-identical
+    results for any number of parts, and the rows are written and read only where
+    two parts meet. With an empty `bounds` every bond writes its row (threaded over
+    the blocks) and every particle gathers them.
 
     Blocks of BOND_LANES bonds: gather their inputs into contiguous lanes, evaluate all
     lanes branch-free (vectorised), recompute the few large-angle or broken bonds with
@@ -590,7 +647,6 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
     """
     nb = len(ids)
     nblk = (nb + BOND_LANES - 1) // BOND_LANES
-    ndir = (split + BOND_LANES - 1) // BOND_LANES
     # the staged material values: the stiffness moduli and the reciprocals of the
     # criterion and energies (criterion_and_energies), once per material
     mrow = np.empty((mat_prm.shape[0], _N_IN - _S_MAT))
@@ -601,11 +657,16 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
         mrow[k, 3] = 1.0 / mat_prm[k, M_G]
         mrow[k, 4] = 1.0 / mat_prm[k, M_C]
         mrow[k, 5] = 1.0 / mat_prm[k, M_CT]
-    # the direct blocks in order on this thread, then the row blocks threaded (one
-    # thread: all direct; several: all rows, whose blocks balance over the threads)
-    for blk in range(ndir):
-        _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy,
-                    bbend, record, fields, owner, me, epart, mrow, True, Fp, Mp)
-    for blk in prange(ndir, nblk):
-        _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy,
-                    bbend, record, fields, owner, me, epart, mrow, False, Fp, Mp)
+    nparts = len(bounds) - 1
+    if nparts > 0:
+        for t in prange(nparts):
+            for blk in range(bounds[t] // BOND_LANES,
+                             (bounds[t + 1] + BOND_LANES - 1) // BOND_LANES):
+                _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
+                            benergy, bbend, record, fields, owner, me, epart, mrow, True,
+                            gather, Fp, Mp)
+    else:
+        for blk in prange(nblk):
+            _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
+                        benergy, bbend, record, fields, owner, me, epart, mrow, False,
+                        gather, Fp, Mp)

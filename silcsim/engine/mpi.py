@@ -589,7 +589,7 @@ class ParallelSimulation(Simulation):
 
     def run(self, nsteps: int) -> None:
         """Advance nsteps time steps (collective), recording every `record_every` steps."""
-        one_thread = self._set_threads() == 1
+        nthreads = self._set_threads()
         if not self._distributed:
             self._decompose()
         tm = self.timing
@@ -624,7 +624,8 @@ class ParallelSimulation(Simulation):
             nred = step_forces(self.particles, self.bonds, self.contacts, self.walls,
                                self.ball_state, self.prm, self.iprm, self.owned,
                                act[:nbond], self.owner, self.rank, nbrk, record,
-                               s == nsteps - 1, one_thread, self._red_local)
+                               s == nsteps - 1, nthreads, self._gather, self._plan,
+                               self._red_local)
             red = self._red_local[:nred]
             t1 = clock()
             reqs = self._ghost_start()

@@ -257,7 +257,8 @@ class Simulation:
     FIELDS = ("particles", "bonds", "contacts", "walls", "ball_state", "prm", "iprm",
               "istate", "step", "dt", "density", "skin", "materials", "bond_material", "rod",
               "ball", "platens", "record_every", "threads", "_rec", "_rec_chunks")
-    WORK_ARRAYS = ("_part_ids", "_all_bonds", "_bond_ids", "_owner", "_red")
+    WORK_ARRAYS = ("_part_ids", "_all_bonds", "_bond_ids", "_owner", "_red", "_gather",
+                   "_plan")
 
     def __init__(self, positions, radii, *, density=None, masses=None, bonds=None,
                  bond_material=None, materials=None, contact_material=None, dt=None,
@@ -322,6 +323,10 @@ class Simulation:
         self._bond_ids = self._all_bonds
         self._owner = np.zeros(n, dtype=np.int64)
         self._red = np.zeros((1, n + 2, RED_W))
+        # per particle: its bond loads come from the rows (bonds in two threads'
+        # parts, stepper.step_forces); `_plan` = what they were made for
+        self._gather = np.zeros(n, dtype=np.uint8)
+        self._plan = np.full(numba.config.NUMBA_NUM_THREADS + 1, -1, dtype=np.int64)
 
     # --- checks ---------------------------------------------------------------------
     def critical_time_step(self) -> float:
@@ -362,7 +367,7 @@ class Simulation:
 
     def run(self, nsteps: int) -> None:
         """Advance nsteps time steps, recording every `record_every` steps."""
-        one_thread = self._set_threads() == 1
+        nthreads = self._set_threads()
         left = int(nsteps)
         while left > 0:
             # the bonds the steps compute: the intact ones (a function of the state
@@ -373,7 +378,7 @@ class Simulation:
                                             self.istate, self.step, left, self._rec,
                                             self.record_every, 0, self._part_ids,
                                             self._bond_ids, self._owner, self._red,
-                                            one_thread)
+                                            nthreads, self._gather, self._plan)
             self.contacts = C
             self.step += done
             left -= done

@@ -9,8 +9,9 @@ particles, bonds and pairs, with communication between them:
    rebuild (serial: `rebuild_contacts`; MPI: migration and halo first).
 2. `step_forces`: bonds, contacts (each pair's loads into its row), then per
    particle: gather its rows through its CSR (bonds, then contacts: a fixed order, so the
-   result does not depend on the thread count or the decomposition; on one thread the
-   bonds add their loads to the particles in that same order instead of writing rows),
+   result does not depend on the thread count or the decomposition; the bonds run in
+   one part per thread and add their loads to the particles in that same order instead
+   of writing rows, but for the few particles with bonds in two parts),
    rod, ball, gravity, integrate (semi-implicit Euler); fill the step's reduction block.
    (MPI: refresh the ghosts, all-gather the reduction blocks.)
 3. `step_end`: combine the reduction blocks, move a free ball, set the rebuild
@@ -21,7 +22,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .bonds import BOND_LANES, bond_forces
+from .bonds import BOND_LANES, bond_forces, part_bounds, part_cuts, shared_particles
 from .contacts import PAIR_CHUNK, contact_forces
 from .neighbours import build_pairs, carry_history, fill_adjacency, find_pair_bonds
 from .state import (
@@ -321,27 +322,21 @@ def gather_loads(lo, hi, idx, side, load, live, fx, fy, fz, mx, my, mz):
 
 @njit(cache=True, inline="always")
 def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
-                  use_contacts, rod_contact, d_bottom, d_top, direct, bsplit):
+                  use_contacts, rod_contact, d_bottom, d_top, direct, gather):
     """Gather the loads on particle i (its bonds, then its live contacts), add
     rod, ball and gravity, integrate (SPEC 3.1). With `direct` the bond kernel has
-    already summed the bonds before bond `bsplit` into Fp[i], Mp[i], and the rows of
-    the others follow (bond_forces). Returns its wall and ball terms (rod force and
+    already summed the bonds into Fp[i], Mp[i], unless the particle is one to
+    `gather` its rows (bond_forces). Returns its wall and ball terms (rod force and
     energy, ball force and energy, top platen force) and its kinetic, rotational and
     gravity energies and squared displacement since the last build."""
     lo = B.ptr[i]
     hi = B.ptr[i + 1]
-    if direct:
+    if direct and not gather[i]:
         fx, fy, fz = Fp[i, 0], Fp[i, 1], Fp[i, 2]
         mx, my, mz = Mp[i, 0], Mp[i, 1], Mp[i, 2]
-        # the entries in bond order: the rows are those from bond bsplit on
-        s = hi
-        while s > lo and B.idx[s - 1] >= bsplit:
-            s -= 1
-        lo = s
     else:
-        fx, fy, fz, mx, my, mz = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    fx, fy, fz, mx, my, mz = gather_loads(lo, hi, B.idx, B.side, B.load, B.alive,
-                                          fx, fy, fz, mx, my, mz)
+        fx, fy, fz, mx, my, mz = gather_loads(lo, hi, B.idx, B.side, B.load, B.alive,
+                                              0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if use_contacts:
         fx, fy, fz, mx, my, mz = gather_loads(C.ptr[i], C.ptr[i + 1], C.idx, C.side, C.load,
                                               C.live, fx, fy, fz, mx, my, mz)
@@ -417,7 +412,7 @@ def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, 
 
 
 @njit(cache=True, parallel=True)
-def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, direct, bsplit):
+def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, direct, gather):
     """particle_step for the particles `ids`, in chunks of PARTICLE_CHUNK: per chunk the
     dense sums part[c] = (kinetic, rotational, gravity energy, max squared displacement),
     and the rows of its particles touching a wall or the ball written to out[1 + lo:]
@@ -447,7 +442,7 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, dir
             i = ids[s]
             fr, er, bfx, bfy, bfz, be, ft, kei, kri, pei, d2 = particle_step(
                 i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
-                use_contacts, rod_contact, d_bottom, d_top, direct, bsplit)
+                use_contacts, rod_contact, d_bottom, d_top, direct, gather)
             ke += kei
             krot += kri
             pe += pei
@@ -474,28 +469,36 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, dir
 
 @njit(cache=True)
 def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk, record,
-                fields, direct, out):
+                fields, nparts, gather, plan, out):
     """Stage 2: the loads of the bonds `bond_ids` and of the contact list, then the
     particles `part_ids`. Fills the reduction block `out` (len(part_ids) + 1 rows at
     least): out[0] the dense sums, out[1:nrows] the wall/ball rows in particle order.
     Returns nrows. With `record` the bond and contact energies are summed too (over
     the bonds and pairs whose first particle has owner `me`); with `fields` the bonds'
-    own criterion and energies are written (bond_forces); `direct`: the run is on one
-    thread (the bonds' loads go straight to the particles)."""
+    own criterion and energies are written (bond_forces). The bonds run in `nparts`
+    parts (the thread count), each adding its loads to the particles directly, but
+    for the particles with bonds in several parts (`gather`, per particle), which add
+    up the rows; nparts 0: every particle adds up the rows. `plan` = (parts, cuts) that
+    `gather` was made for (at least nparts + 1 long to be kept; -1: none yet)."""
     nbid = len(bond_ids)
     epart = np.zeros((max(1, (nbid + BOND_LANES - 1) // BOND_LANES), 2))
-    # on one thread (`direct`) the bonds add their loads to the particles directly; on
-    # several they write rows that the particle stage gathers (bond_forces: the same
-    # sums)
-    split = nbid if direct else 0
-    # the first bond the particle stage gathers from the rows
-    bsplit = bond_ids[split] if split < nbid else len(B.i)
-    if split:
+    bounds = part_bounds(nbid, max(nparts, 1))[:nparts + 1 if nparts > 0 else 0]
+    if nparts > 0:
+        # which particles gather their rows follows from where the parts are cut
+        cuts = part_cuts(bond_ids, bounds)
+        same = len(plan) > nparts and plan[0] == nparts
+        for t in range(len(cuts)):
+            same = same and plan[1 + t] == cuts[t]
+        if not same:
+            shared_particles(cuts, B.ptr, B.idx, gather)
+            if len(plan) > nparts:
+                plan[0] = nparts
+                plan[1:nparts] = cuts
         P.F[:, :] = 0.0
         P.M[:, :] = 0.0
     bond_forces(bond_ids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive, B.load,
-                B.crit, B.energy, B.bend, record, fields, owner, me, epart, split, P.F,
-                P.M)
+                B.crit, B.energy, B.bend, record, fields, owner, me, epart, bounds, gather,
+                P.F, P.M)
     use_contacts = iprm[I_CONTACTS] != 0
     cpart = np.zeros((max(1, (len(C.i) + PAIR_CHUNK - 1) // PAIR_CHUNK), 2))
     if use_contacts:
@@ -508,7 +511,7 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
     part = np.zeros((max(nch, 1), 4))
     wcount = np.zeros(max(nch, 1), dtype=np.int64)
     integrate_particles(part_ids, P, B, C, W, ball, prm, iprm, part, wcount, out,
-                        split > 0, bsplit)
+                        nparts > 0, gather)
     row = 1
     for ch in range(nch):
         lo = 1 + ch * PARTICLE_CHUNK
@@ -606,10 +609,11 @@ def step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
 # --- the serial run ----------------------------------------------------------------------
 @njit(cache=True)
 def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, nrec,
-            part_ids, bond_ids, owner, red, direct):
+            part_ids, bond_ids, owner, red, nparts, gather, plan):
     """Run up to nsteps steps from global step index step0 over all particles (the three
     stages back to back; bond_ids: the intact bonds, `intact_bonds`, compacted in place
-    as bonds break; red is the (1, N + 2, RED_W) reduction buffer).
+    as bonds break; red is the (1, N + 2, RED_W) reduction buffer; nparts, gather,
+    plan: the bond parts, step_forces).
 
     Returns (status, steps_done, nrec, C): C is the (possibly rebuilt) contact list.
     Stops early when the record buffer is full or the run blows up.
@@ -632,7 +636,8 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
             istate[IS_NREBUILD] += 1
         record = k % rec_every == 0
         red[0, 0, 0] = step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids[:nbond],
-                                   owner, 0, nbrk, record, s == nsteps - 1, direct, blk)
+                                   owner, 0, nbrk, record, s == nsteps - 1, nparts, gather,
+                                   plan, blk)
         status, nrec = step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every,
                                 dyb, nb)
         if status == ST_BLOWUP:
