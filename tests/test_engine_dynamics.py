@@ -388,8 +388,7 @@ def test_bond_loads_added_directly_or_through_rows_give_the_same_bits():
     nch = (n + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
     state0 = [a.copy() for a in (P.x, P.v, P.q, P.w)]
     rng = np.random.default_rng(5)
-    cases = [(np.zeros(0, dtype=np.int64), None)]                 # every particle: rows
-    cases += [(part_bounds(len(ids), k), None) for k in (1, 2, 3, 7)]
+    cases = [(part_bounds(len(ids), k), None) for k in (0, 1, 2, 3, 7)]   # 0: all rows
     cases += [(part_bounds(len(ids), 1), rng.integers(0, 2, n).astype(np.uint8))]
     out = []
     shared = []

@@ -613,11 +613,31 @@ def shared_particles(cuts, ptr, idx, gather):
 @njit(cache=True)
 def part_bounds(nb, nparts):
     """Positions splitting nb bonds into nparts parts of whole blocks (BOND_LANES),
-    as even as whole blocks allow: bounds[t]..bounds[t+1]-1 is part t."""
+    as even as whole blocks allow: bounds[t]..bounds[t+1]-1 is part t (empty for
+    nparts 0: bond_forces' all-rows path)."""
     nblk = (nb + BOND_LANES - 1) // BOND_LANES
-    bounds = np.empty(nparts + 1, dtype=np.int64)
-    for t in range(nparts + 1):
+    bounds = np.empty(nparts + 1 if nparts > 0 else 0, dtype=np.int64)
+    for t in range(len(bounds)):
         bounds[t] = min(nb, (t * nblk // nparts) * BOND_LANES)
+    return bounds
+
+
+@njit(cache=True)
+def plan_parts(ids, nparts, ptr, idx, gather, plan):
+    """The parts of `ids` for bond_forces (part_bounds) and, when their cuts moved
+    since `plan` = (parts, cuts...) was written, the particles that gather their rows
+    (shared_particles). Returns the bounds."""
+    bounds = part_bounds(len(ids), nparts)
+    cuts = part_cuts(ids, bounds)
+    keep = len(plan) > nparts
+    same = keep and plan[0] == nparts
+    for t in range(len(cuts)):
+        same = same and plan[1 + t] == cuts[t]
+    if not same:
+        shared_particles(cuts, ptr, idx, gather)
+        if keep:
+            plan[0] = nparts
+            plan[1:1 + len(cuts)] = cuts
     return bounds
 
 

@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .bonds import BOND_LANES, bond_forces, part_bounds, part_cuts, shared_particles
+from .bonds import BOND_LANES, bond_forces, plan_parts
 from .contacts import PAIR_CHUNK, contact_forces
 from .neighbours import build_pairs, carry_history, fill_adjacency, find_pair_bonds
 from .state import (
@@ -482,18 +482,8 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
     `gather` was made for (at least nparts + 1 long to be kept; -1: none yet)."""
     nbid = len(bond_ids)
     epart = np.zeros((max(1, (nbid + BOND_LANES - 1) // BOND_LANES), 2))
-    bounds = part_bounds(nbid, max(nparts, 1))[:nparts + 1 if nparts > 0 else 0]
+    bounds = plan_parts(bond_ids, nparts, B.ptr, B.idx, gather, plan)
     if nparts > 0:
-        # which particles gather their rows follows from where the parts are cut
-        cuts = part_cuts(bond_ids, bounds)
-        same = len(plan) > nparts and plan[0] == nparts
-        for t in range(len(cuts)):
-            same = same and plan[1 + t] == cuts[t]
-        if not same:
-            shared_particles(cuts, B.ptr, B.idx, gather)
-            if len(plan) > nparts:
-                plan[0] = nparts
-                plan[1:nparts] = cuts
         P.F[:, :] = 0.0
         P.M[:, :] = 0.0
     bond_forces(bond_ids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive, B.load,
