@@ -30,7 +30,7 @@ def _median_ms(fn, reps):
 def profile(sim, reps):
     import numba
 
-    from silcsim.engine.bonds import BOND_LANES, bond_forces, part_bounds, shared_particles
+    from silcsim.engine.bonds import BOND_LANES, bond_forces, plan_parts
     from silcsim.engine.contacts import PAIR_CHUNK, contact_forces
     from silcsim.engine.state import (
         I_CONTACT_DELAY,
@@ -61,9 +61,8 @@ def profile(sim, reps):
     # as step_forces: one part of the bonds per thread, each adding its loads to P.F,
     # P.M directly but for the particles where two parts meet (gathered from the rows)
     nparts = numba.get_num_threads()
-    bounds = part_bounds(nb, nparts)
     gather = np.zeros(len(P.r), dtype=np.uint8)
-    shared_particles(bids, B.i, B.j, bounds, gather)
+    bounds = plan_parts(bids, nparts, B.ptr, B.idx, gather, np.zeros(0, dtype=np.int64))
     print(f"particles gathering rows: {int(gather.sum())} of {len(P.r)}", file=sys.stderr)
 
     def bonds(record=False):
