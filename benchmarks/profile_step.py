@@ -34,6 +34,9 @@ def profile(sim, reps):
     from silcsim.engine.contacts import PAIR_CHUNK, contact_forces
     from silcsim.engine.state import (
         I_CONTACT_DELAY,
+        IS_JOIN,
+        IS_NREBUILD,
+        IS_NREFRESH,
         P_CNU,
         P_CY,
         P_DT,
@@ -43,7 +46,12 @@ def profile(sim, reps):
         P_SKIN,
         PARTICLE_CHUNK,
     )
-    from silcsim.engine.stepper import integrate_particles, rebuild_contacts, remove_failed_bonds
+    from silcsim.engine.stepper import (
+        integrate_particles,
+        rebuild_contacts,
+        refresh_contacts,
+        remove_failed_bonds,
+    )
 
     P, B, C, W = sim.particles, sim.bonds, sim.contacts, sim.walls
     prm, iprm = sim.prm, sim.iprm
@@ -93,22 +101,30 @@ def profile(sim, reps):
     def removal():
         remove_failed_bonds(sim.step, B, bids, owner, 0)
 
-    def rebuild():
-        rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C, iprm[I_CONTACT_DELAY] != 0)
+    delay = iprm[I_CONTACT_DELAY] != 0
+    join = sim.istate[IS_JOIN]
 
-    for f in (bonds, contacts, particles, removal, rebuild):
+    def rebuild():
+        rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C, delay, join)
+
+    def refresh():
+        refresh_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C, delay, join, False)
+
+    for f in (bonds, contacts, particles, removal, rebuild, refresh):
         f()
     res = dict(bonds_ms=_median_ms(bonds, reps),
                bonds_recorded_ms=_median_ms(lambda: bonds(True), reps),
                contacts_ms=_median_ms(contacts, reps),
                particles_ms=1e3 * float(np.median([particles() for _ in range(reps)])),
                bond_removal_ms=_median_ms(removal, reps),
-               rebuild_ms=_median_ms(rebuild, max(3, reps // 10)))
+               rebuild_ms=_median_ms(rebuild, max(3, reps // 10)),
+               refresh_ms=_median_ms(refresh, max(3, reps // 10)))
     assert np.array_equal(x, P.x)
     t0 = time.perf_counter()
     sim.run(reps)
     res["whole_step_ms"] = 1e3 * (time.perf_counter() - t0) / reps
-    res["rebuilds_in_whole"] = int(sim.istate[1])
+    res["rebuilds_in_whole"] = int(sim.istate[IS_NREBUILD])
+    res["refreshes_in_whole"] = int(sim.istate[IS_NREFRESH])
     return res
 
 

@@ -2,6 +2,7 @@
 failure in tension and shear and the frictional contact that follows, thread-count
 independence, checkpoint continuation and the time-step rule."""
 import math
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -20,6 +21,8 @@ from silcsim.engine import (
 )
 from silcsim.engine.state import CHANNELS
 from silcsim.errors import SimulationError
+
+ROOT = Path(__file__).resolve().parents[1]
 
 KR, KS, KB, KT, FN_MAX, FS_MAX, MB_MAX, MT_MAX, L0, LEVER1, LEVER2 = range(11)
 
@@ -471,6 +474,43 @@ def test_leaving_broken_bonds_out_of_the_kernels_changes_no_trajectory(monkeypat
     for f in ("x", "v", "q", "w"):
         assert np.array_equal(getattr(a.particles, f), getattr(b.particles, f)), f
     assert np.array_equal(a.bonds.break_step, b.bonds.break_step)
+    forces = [c for c in CHANNELS if not c.endswith("_mJ")]
+    assert np.array_equal(a.series()[forces].to_numpy(), b.series()[forces].to_numpy())
+    assert np.allclose(a.series().to_numpy(), b.series().to_numpy(), rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("after_break", ["immediate", "rebuild"])
+def test_refreshing_the_moved_particles_pairs_gives_the_bits_of_full_searches(after_break):
+    """Between list updates only the particles that moved get their pairs searched again
+    (stepper.refresh_contacts); a run that searches every pair at every update
+    (I_FULL_SEARCH) has the same rebuilds, the same positions and the same force
+    channels, bit for bit, and every touching pair is in the list at every check."""
+    from silcsim.config import load_config
+    from silcsim.engine.neighbours import build_pairs
+    from silcsim.engine.state import I_FULL_SEARCH, IS_NREBUILD, IS_NREFRESH
+    from silcsim.experiments.silc import build_silc
+
+    cfg = load_config(ROOT / "configs" / "demo.yaml",
+                      ["ball.mode=dynamic", "ball.speed=8", "run.threads=1",
+                       f"run.contact_after_break={after_break}"])
+    a, _, _ = build_silc(cfg)
+    b, _, _ = build_silc(cfg)
+    b.iprm[I_FULL_SEARCH] = 1
+    for _ in range(30):
+        a.run(100)
+        b.run(100)
+        P = a.particles
+        ti, tj = build_pairs(P.x, P.r, 0.0, float(P.r.max()))
+        touch = np.linalg.norm(P.x[ti] - P.x[tj], axis=1) < P.r[ti] + P.r[tj]
+        listed = set(zip(a.contacts.i.tolist(), a.contacts.j.tolist()))
+        assert set(zip(ti[touch].tolist(), tj[touch].tolist())) <= listed, a.step
+    assert a.n_broken > 500, "the test should fragment the specimen"
+    assert a.istate[IS_NREFRESH] > 50 and b.istate[IS_NREFRESH] == 0
+    assert a.istate[IS_NREBUILD] == b.istate[IS_NREBUILD]
+    for f in ("x", "v", "q", "w"):
+        assert np.array_equal(getattr(a.particles, f), getattr(b.particles, f)), f
+    assert np.array_equal(a.bonds.break_step, b.bonds.break_step)
+    assert np.array_equal(a.contacts.x_ref, b.contacts.x_ref)
     forces = [c for c in CHANNELS if not c.endswith("_mJ")]
     assert np.array_equal(a.series()[forces].to_numpy(), b.series()[forces].to_numpy())
     assert np.allclose(a.series().to_numpy(), b.series().to_numpy(), rtol=1e-12, atol=1e-15)

@@ -178,17 +178,29 @@ if sim.rank == 0:
     ser, _, _ = build_silc(cfg)
     assert type(ser) is Simulation
     ser.run(nsteps)
-    bad = [f"{name}.{f}" for name in ("particles", "bonds", "contacts", "walls")
+    bad = [f"{name}.{f}" for name in ("particles", "bonds", "walls")
            for f in getattr(ser, name)._fields
            if not np.array_equal(getattr(getattr(ser, name), f),
                                  getattr(getattr(sim, name), f))]
+    # the candidate lists differ (the serial run refreshes only the moved particles'
+    # pairs, the ranks search all theirs): the touching pairs and their state may not
+    def touching(C):
+        on = C.live != 0
+        return C.i[on], C.j[on], C.bond[on], C.T[on], C.load[on], C.energy[on]
+    bad += [f"contacts.touching.{k}" for k, (u, w) in
+            enumerate(zip(touching(ser.contacts), touching(sim.contacts)))
+            if not np.array_equal(u, w)]
+    if not np.array_equal(ser.contacts.x_ref, sim.contacts.x_ref):
+        bad.append("contacts.x_ref")
     ra, rb = ser.records(), sim.records()
     exact = {c for i, c in enumerate(CHANNELS) if np.array_equal(ra[:, i], rb[:, i])}
     energies = {c for c in CHANNELS if c.endswith("_mJ")}
     bad += sorted(set(CHANNELS) - exact - energies)
     assert np.allclose(ra, rb, rtol=1e-12, atol=1e-15), "energies beyond rounding"
+    from silcsim.engine.state import IS_NREFRESH, IS_REFRESH
+    run_state = [k for k in range(len(ser.istate)) if k not in (IS_REFRESH, IS_NREFRESH)]
     if not np.array_equal(ser.ball_state, sim.ball_state) or \
-            not np.array_equal(ser.istate, sim.istate):
+            not np.array_equal(ser.istate[run_state], sim.istate[run_state]):
         bad.append("ball/istate")
     res, _, _ = build_silc(cfg)      # a serial run resumes the MPI checkpoint
     res.load_checkpoint(ck)
@@ -197,7 +209,8 @@ if sim.rank == 0:
             and np.array_equal(res.bonds.break_step, ser.bonds.break_step)):
         bad.append("resume")
     if not (np.array_equal(again.particles.x, ser.particles.x)
-            and np.array_equal(again.contacts.T, ser.contacts.T)):
+            and all(np.array_equal(u, w) for u, w in zip(touching(again.contacts),
+                                                         touching(ser.contacts)))):
         bad.append("mpi resume")
     print(f"RESULT bad={bad} migrated={migrated} history_moved={moved} "
           f"broken={ser.n_broken}/{ser.n_bonds}")
@@ -208,9 +221,9 @@ if sim.rank == 0:
 def test_decomposed_state_is_bit_identical(tmp_path, ranks, axes):
     """Fragmenting demo specimen (ball at 8 m/s, dynamic): particles migrate between
     boxes, contact history follows them, half the bonds break; every array of the state
-    (positions, orientations, bonds, the contact list and its history, rod glue) equals
-    the serial run's bit for bit, and a serial run resumes a checkpoint written mid-run
-    by the MPI run, and so does a new MPI run."""
+    (positions, orientations, bonds, the touching pairs and their history, the rebuild
+    positions, rod glue) equals the serial run's bit for bit, and a serial run resumes a
+    checkpoint written mid-run by the MPI run, and so does a new MPI run."""
     _require_mpi()
     script = tmp_path / "check.py"
     script.write_text(_STATE_CHECK)

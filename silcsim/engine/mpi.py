@@ -59,8 +59,9 @@ from .state import (
     I_CONTACT_DELAY,
     I_CONTACTS,
     I_ROD_REBOND,
-    IS_NREBUILD,
+    IS_JOIN,
     IS_REBUILD,
+    IS_REFRESH,
     N_LOAD,
     P_RMAX,
     P_ROD_BAND,
@@ -72,6 +73,7 @@ from .state import (
 from .stepper import (
     contacts_from_pairs,
     intact_bonds,
+    list_event,
     new_contacts,
     pick_rod_bonded,
     step_end,
@@ -278,14 +280,15 @@ def _needed_ghosts(n, is_owned, owned, ci, cj, bptr, bidx, bside, bi, bj, alive)
     return np.nonzero(need)[0]
 
 
-def contact_list(n, ci, cj, bond, T, energy, load, live, x_build, alive, delay) -> Contacts:
+def contact_list(n, ci, cj, bond, T, energy, load, live, x_build, x_ref, alive,
+                 delay) -> Contacts:
     """A contact list (sorted pairs, with their loads and live flags) and its CSR."""
     c = np.ascontiguousarray
     return new_contacts(n, c(ci, dtype=np.int64), c(cj, dtype=np.int64),
                         c(bond, dtype=np.int64), c(T, dtype=np.float64),
                         c(load, dtype=np.float64).reshape(-1, N_LOAD),
-                        c(live, dtype=np.uint8), c(energy, dtype=np.float64), x_build, alive,
-                        bool(delay))
+                        c(live, dtype=np.uint8), c(energy, dtype=np.float64), x_build, x_ref,
+                        alive, bool(delay))
 
 
 def _state_sends(P, ids, dest) -> dict:
@@ -375,7 +378,7 @@ class ParallelSimulation(Simulation):
             keep = np.nonzero(self.is_owned[C.i] | self.is_owned[C.j])[0]
             self.contacts = contact_list(n, C.i[keep], C.j[keep], C.bond[keep], C.T[keep],
                                          C.energy[keep], C.load[keep], C.live[keep],
-                                         C.x_build, self.bonds.alive,
+                                         C.x_build, C.x_ref, self.bonds.alive,
                                          self.iprm[I_CONTACT_DELAY])
         self._sync_from = self.step
         self._set_lists()
@@ -491,6 +494,7 @@ class ParallelSimulation(Simulation):
         P, B, C, W = self.particles, self.bonds, self.contacts, self.walls
         me = self.rank
         self._sync_breaks()
+        rebuild = list_event(k, self.istate, C, P.x, self.owned)
         # 1. migration: owners re-assign their particles by position
         old_owner = self.owner.copy()
         new = self._box(self.owned)
@@ -500,6 +504,10 @@ class ParallelSimulation(Simulation):
         for s, buf in got.items():
             ids = buf[:, 0].astype(np.int64)
             _unpack_state(ids, P.x, P.v, P.q, P.w, np.ascontiguousarray(buf[:, 1:]))
+        # their x_ref goes with them (a refresh does not reset it)
+        sends = {int(d): np.c_[mig[dst == d], C.x_ref[mig[dst == d]]] for d in np.unique(dst)}
+        for s, buf in self._exchange(sends, 4, tag=_TAG_X).items():
+            C.x_ref[buf[:, 0].astype(np.int64)] = buf[:, 1:]
         moves = np.empty((len(mig), 2))
         moves[:, 0] = mig
         moves[:, 1] = dst
@@ -554,18 +562,17 @@ class ParallelSimulation(Simulation):
                 o = np.lexsort((aj, ai))
                 oi, oj, oT = (np.ascontiguousarray(ai[o]), np.ascontiguousarray(aj[o]),
                               np.ascontiguousarray(aT[o]))
-            self.contacts = contacts_from_pairs(P.x, ci, cj, oi, oj, oT, B,
-                                                self.iprm[I_CONTACT_DELAY] != 0)
+            self.contacts = contacts_from_pairs(P.x.copy(), C.x_ref, ci, cj, oi, oj, oT, B,
+                                                self.iprm[I_CONTACT_DELAY] != 0,
+                                                self.istate[IS_JOIN])
         else:
             C.x_build[:, :] = P.x
-        if self.iprm[I_ROD_REBOND]:
+        if rebuild and self.iprm[I_ROD_REBOND]:
             pick_rod_bonded(P.x, self.owned, W.rod_tagged, float(self.prm[P_ROD_BAND]),
                             W.rod_bonded)
         # 5. bonds, ghosts, send lists; the new ghosts get their current state
         self._set_lists()
         self._ghost_finish(self._ghost_start())
-        self.istate[IS_REBUILD] = 0
-        self.istate[IS_NREBUILD] += 1
 
     # --- running --------------------------------------------------------------------------------
     def _set_threads(self) -> int:
@@ -609,7 +616,7 @@ class ParallelSimulation(Simulation):
                                           self.ball_state,
                                           self.prm, self.iprm, act, nbond, self.owner,
                                           self.rank)
-            if self.istate[IS_REBUILD]:
+            if self.istate[IS_REBUILD] or self.istate[IS_REFRESH]:
                 t1 = clock()
                 tm["compute"] += t1 - t0
                 self._rebuild(k)
@@ -661,15 +668,16 @@ class ParallelSimulation(Simulation):
         P, B, C, W = self.particles, self.bonds, self.contacts, self.walls
         own = self.owned
         blk = np.concatenate([own[:, None].astype(np.float64), P.x[own], P.v[own], P.q[own],
-                              P.w[own], P.F[own], P.M[own], C.x_build[own],
+                              P.w[own], P.F[own], P.M[own], C.x_build[own], C.x_ref[own],
                               W.rod_bonded[own, None].astype(np.float64)], axis=1)
         allp, _ = self._allgather_rows(blk)
         ids = allp[:, 0].astype(np.int64)
         xb = np.array(C.x_build, copy=True)
+        xr = np.array(C.x_ref, copy=True)
         for arr, a, b in ((P.x, 1, 4), (P.v, 4, 7), (P.q, 7, 11), (P.w, 11, 14),
-                          (P.F, 14, 17), (P.M, 17, 20), (xb, 20, 23)):
+                          (P.F, 14, 17), (P.M, 17, 20), (xb, 20, 23), (xr, 23, 26)):
             arr[ids] = allp[:, a:b]
-        W.rod_bonded[ids] = allp[:, 23].astype(np.uint8)
+        W.rod_bonded[ids] = allp[:, 26].astype(np.uint8)
         lb = self.lbonds
         ob = lb[self.owner[B.i[lb]] == self.rank]
         blk = np.concatenate([ob[:, None].astype(np.float64), B.crit[ob, None],
@@ -692,7 +700,7 @@ class ParallelSimulation(Simulation):
         self.contacts = contact_list(len(P.r), allc[:, 0].astype(np.int64),
                                      allc[:, 1].astype(np.int64), allc[:, 2].astype(np.int64),
                                      allc[:, 3:6], allc[:, 6], allc[:, 8:8 + N_LOAD],
-                                     allc[:, 7].astype(np.uint8), xb, B.alive,
+                                     allc[:, 7].astype(np.uint8), xb, xr, B.alive,
                                      self.iprm[I_CONTACT_DELAY])
         self._distributed = False
 

@@ -190,6 +190,48 @@ def build_pairs(x, r, skin, rmax):
     return ci, cj
 
 
+@njit(cache=True)
+def pairs_of_moved(xb, r, skin, rmax, moved, F):
+    """The pairs (a < b, sorted) with a particle of F (the `moved` ones) and
+    |xb_a - xb_b| < (r_a + r_b) + skin: the cell grid of every particle's build position
+    (cells of half the largest cutoff, as build_pairs), each of F scanning its 5x5 rows of 5
+    cells."""
+    n = len(r)
+    cid, start, order, nx, ny, nz = _cell_grid(xb, 0.5 * (2.0 * rmax + skin))
+    out_a = np.empty(0, dtype=np.int64)
+    out_b = np.empty(0, dtype=np.int64)
+    cnt = 0
+    for fill in range(2):          # count, then write
+        if fill:
+            out_a = np.empty(cnt, dtype=np.int64)
+            out_b = np.empty(cnt, dtype=np.int64)
+        cnt = 0
+        for t in range(len(F)):
+            f = F[t]
+            c = cid[f]
+            cz = c % nz
+            cy = (c // nz) % ny
+            cx = c // (ny * nz)
+            for ax in range(max(cx - 2, 0), min(cx + 3, nx)):
+                for ay in range(max(cy - 2, 0), min(cy + 3, ny)):
+                    row = (ax * ny + ay) * nz
+                    for q in range(start[row + max(cz - 2, 0)], start[row + min(cz + 3, nz)]):
+                        g = order[q]
+                        if g == f or (moved[g] and g < f):
+                            continue       # itself, or a pair found from g's side
+                        d0 = xb[f, 0] - xb[g, 0]
+                        d1 = xb[f, 1] - xb[g, 1]
+                        d2 = xb[f, 2] - xb[g, 2]
+                        cut = (r[f] + r[g]) + skin
+                        if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
+                            if fill:
+                                out_a[cnt] = min(f, g)
+                                out_b[cnt] = max(f, g)
+                            cnt += 1
+    o = np.argsort(out_a * n + out_b)
+    return out_a[o].copy(), out_b[o].copy()
+
+
 def pairs_within_gap(x, r, tol: float) -> np.ndarray:
     """All pairs (i < j) whose gap |xi - xj| - (ri + rj) is below `tol`, as an (M, 2)
     array sorted by (i, j): the engine's candidate search (cells, half-shell stencil)

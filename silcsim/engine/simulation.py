@@ -296,7 +296,7 @@ class Simulation:
         self.contacts = Contacts(e, e, e, np.zeros((0, 3)), np.zeros((0, N_LOAD)),
                                  np.zeros(0, dtype=np.uint8), np.zeros(0),
                                  np.zeros(n + 1, dtype=np.int64), e, np.zeros(0, dtype=np.int8),
-                                 x.copy())
+                                 x.copy(), x.copy())
         self.step = 0
         self.record_every = int(record_every)
         self._rec_chunks: list[np.ndarray] = []
@@ -515,7 +515,8 @@ class Simulation:
                                             ("c_", self.contacts), ("w_", self.walls))
                     for f in nt._fields]
             if (any(k not in z.files for k in need)
-                    or z["b_load"].shape[1:] != (N_LOAD,)):
+                    or z["b_load"].shape[1:] != (N_LOAD,) or z["istate"].shape != (N_ISTATE,)
+                    or z["iprm"].shape != (N_IPRM,)):
                 raise SimulationError(
                     f"{path}: checkpoint written by an older silcsim (other state layout); "
                     f"rerun the simulation from the start")

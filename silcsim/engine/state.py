@@ -50,7 +50,8 @@ class Contacts(NamedTuple):
     ptr: np.ndarray     # CSR per particle (as Bonds)
     idx: np.ndarray
     side: np.ndarray
-    x_build: np.ndarray  # (N,3) positions at the last build
+    x_build: np.ndarray  # (N,3) each particle's position when its pairs were last searched
+    x_ref: np.ndarray    # (N,3) positions at the last rebuild (its trigger: SPEC 3.6)
 
 
 class Walls(NamedTuple):
@@ -68,8 +69,10 @@ class Walls(NamedTuple):
  P_BALL_V0, P_BALL_RAMP, P_ROD_BAND, P_KE_LIMIT, P_WALL_RAMP) = range(17)
 N_PRM = 17
 # integer parameters (iprm)
-I_BALL_MODE, I_ROD_CONTACT, I_ROD_REBOND, I_CONTACTS, I_CONTACT_DELAY = range(5)
-N_IPRM = 5
+# (I_FULL_SEARCH: every list update searches all pairs, no refresh of the moved particles
+# only; the same forces, for tests and benchmarks)
+I_BALL_MODE, I_ROD_CONTACT, I_ROD_REBOND, I_CONTACTS, I_CONTACT_DELAY, I_FULL_SEARCH = range(6)
+N_IPRM = 6
 BALL_NONE, BALL_KINEMATIC, BALL_DYNAMIC = 0, 1, 2
 # ball state (ball)
 (B_X, B_Y, B_Z, B_VX, B_VY, B_VZ, B_FX, B_FY, B_FZ, B_WORK, B_Y0) = range(11)
@@ -92,17 +95,21 @@ BOND_BROKEN, BOND_INTACT, BOND_FAILING = 0, 1, 2
 # stepper status codes
 ST_DONE, ST_BUFFER_FULL, ST_BLOWUP = 0, 1, 2
 
-# integer run state (istate)
-IS_REBUILD, IS_NREBUILD, IS_BROKEN = range(3)
-N_ISTATE = 3
+# integer run state (istate): a rebuild is due (a particle moved skin/2 from x_ref); how
+# many; broken bonds; a refresh of the list is due (a particle moved skin/2 from its own
+# x_build); how many refreshes; the step of the last rebuild (a broken bond's pair joins
+# the contacts if it broke at or before it, with contact_after_break: rebuild)
+IS_REBUILD, IS_NREBUILD, IS_BROKEN, IS_REFRESH, IS_NREFRESH, IS_JOIN = range(6)
+N_ISTATE = 6
 
 # A step's reduction block (one per MPI rank; a serial run is one rank): row 0 holds
 # dense partial sums, each further row one particle touching a wall or the ball (these
 # "sparse" channels are summed exactly in particle order, so a dynamic ball moves the
 # same way whatever the decomposition).
-(H_KE, H_KROT, H_PE, H_DISP2, H_NBRK, H_BOND_E, H_BEND, H_CONT_E, H_TOUCH) = range(9)
+(H_KE, H_KROT, H_PE, H_DISP2, H_NBRK, H_BOND_E, H_BEND, H_CONT_E, H_TOUCH,
+ H_DREF2) = range(10)
 (R_IDX, R_ROD_F, R_ROD_E, R_BFX, R_BFY, R_BFZ, R_BALL_E, R_TOP_F) = range(8)
-RED_W = 9
+RED_W = 10
 PARTICLE_CHUNK = 256    # particles per parallel chunk (fixed: deterministic sums)
 # columns of Bonds.load / Contacts.load: force on i, moment on i, moment on j
 L_F, L_M1, L_M2 = 0, 3, 6

@@ -24,7 +24,13 @@ from numba import njit, prange
 
 from .bonds import BOND_LANES, bond_forces, plan_parts
 from .contacts import PAIR_CHUNK, contact_forces
-from .neighbours import build_pairs, carry_history, fill_adjacency, find_pair_bonds
+from .neighbours import (
+    build_pairs,
+    carry_history,
+    fill_adjacency,
+    find_pair_bonds,
+    pairs_of_moved,
+)
 from .state import (
     B_FX,
     B_FY,
@@ -45,6 +51,7 @@ from .state import (
     H_BOND_E,
     H_CONT_E,
     H_DISP2,
+    H_DREF2,
     H_KE,
     H_KROT,
     H_NBRK,
@@ -53,11 +60,15 @@ from .state import (
     I_BALL_MODE,
     I_CONTACT_DELAY,
     I_CONTACTS,
+    I_FULL_SEARCH,
     I_ROD_CONTACT,
     I_ROD_REBOND,
     IS_BROKEN,
+    IS_JOIN,
     IS_NREBUILD,
+    IS_NREFRESH,
     IS_REBUILD,
+    IS_REFRESH,
     L_F,
     L_M1,
     L_M2,
@@ -258,7 +269,7 @@ def step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, me):
 
 
 @njit(cache=True)
-def new_contacts(n, ci, cj, cbond, T, load, live, energy, x_build, alive, delay):
+def new_contacts(n, ci, cj, cbond, T, load, live, energy, x_build, x_ref, alive, delay):
     """A Contacts of the sorted pairs (ci, cj) with their state and the CSR of the
     pairs that can touch (neighbours.fill_adjacency)."""
     k = len(ci)
@@ -266,28 +277,145 @@ def new_contacts(n, ci, cj, cbond, T, load, live, energy, x_build, alive, delay)
     idx = np.zeros(2 * k, dtype=np.int64)
     side = np.zeros(2 * k, dtype=np.int8)
     fill_adjacency(ci, cj, cbond, alive, delay, ptr, idx, side)
-    return Contacts(ci, cj, cbond, T, load, live, energy, ptr, idx, side, x_build)
+    return Contacts(ci, cj, cbond, T, load, live, energy, ptr, idx, side, x_build, x_ref)
 
 
 @njit(cache=True)
-def contacts_from_pairs(x, ci, cj, old_i, old_j, old_T, B, delay):
-    """The contact list of the candidate pairs (ci, cj) (sorted by (i, j)): tangential
-    history carried over from the old sorted list, the intact bond of each pair, CSR."""
+def join_broken_pairs(cbond, alive, break_step, k_join):
+    """The pair of a bond that broke at or before step k_join (the last rebuild) is a
+    contact pair from now on (bond -1); one broken later keeps its bond index, so that
+    with contact_after_break: rebuild it waits for the next rebuild (as ESyS)."""
+    for p in range(len(cbond)):
+        b = cbond[p]
+        if b >= 0 and not alive[b] and break_step[b] <= k_join:
+            cbond[p] = -1
+
+
+@njit(cache=True)
+def contacts_from_pairs(x_build, x_ref, ci, cj, old_i, old_j, old_T, B, delay, k_join):
+    """The contact list of the candidate pairs (ci, cj) (sorted by (i, j)) found at the
+    positions x_build: tangential history carried over from the old sorted list, the
+    bond of each pair (join_broken_pairs), CSR."""
     T = carry_history(old_i, old_j, old_T, ci, cj)
     cbond = find_pair_bonds(ci, cj, B.ptr, B.idx, B.side, B.i, B.j)
-    for p in range(len(cbond)):
-        if cbond[p] >= 0 and not B.alive[cbond[p]]:
-            cbond[p] = -1
+    join_broken_pairs(cbond, B.alive, B.break_step, k_join)
     k = len(ci)
-    return new_contacts(x.shape[0], ci, cj, cbond, T, np.zeros((k, N_LOAD)),
-                        np.zeros(k, dtype=np.uint8), np.zeros(k), x.copy(), B.alive, delay)
+    return new_contacts(x_build.shape[0], ci, cj, cbond, T, np.zeros((k, N_LOAD)),
+                        np.zeros(k, dtype=np.uint8), np.zeros(k), x_build, x_ref, B.alive,
+                        delay)
 
 
 @njit(cache=True)
-def rebuild_contacts(x, r, skin, rmax, B, C, delay):
-    """New candidate-pair list of all particles (the serial neighbour rebuild)."""
+def rebuild_contacts(x, r, skin, rmax, B, C, delay, k_join):
+    """New candidate-pair list of all particles at their positions x (the full search)."""
     ci, cj = build_pairs(x, r, skin, rmax)
-    return contacts_from_pairs(x, ci, cj, C.i, C.j, C.T, B, delay)
+    return contacts_from_pairs(x.copy(), C.x_ref, ci, cj, C.i, C.j, C.T, B, delay, k_join)
+
+
+# a refresh searches again the pairs of the particles that moved more than this fraction
+# of the skin since their own last search; all pairs (rebuild_contacts) when more than
+# REFRESH_FULL of the particles did
+REFRESH_MOVE = 0.25
+REFRESH_FULL = 0.2
+
+
+@njit(cache=True)
+def refresh_contacts(x, r, skin, rmax, B, C, delay, k_join, full):
+    """The candidate-pair list after a rebuild or a refresh (the serial run): the
+    particles that moved more than REFRESH_MOVE skin from their x_build get x_build = x
+    and their pairs searched again against every other particle's x_build; the other
+    pairs are kept. A pair is then listed iff |xb_i - xb_j| < r_i + r_j + skin at the
+    two particles' own build positions, which keeps every touching pair in the list
+    until one of them moves skin/2 from its x_build (the refresh trigger): the touching
+    pairs, their springs and their order are those of a full search, and so are the
+    forces. `full`, or more than REFRESH_FULL of the particles moved: rebuild_contacts."""
+    n = len(r)
+    xb = C.x_build
+    lim = (REFRESH_MOVE * skin) ** 2
+    moved = np.zeros(n, dtype=np.uint8)
+    nm = 0
+    for i in range(n):
+        d0 = x[i, 0] - xb[i, 0]
+        d1 = x[i, 1] - xb[i, 1]
+        d2 = x[i, 2] - xb[i, 2]
+        if d0 * d0 + d1 * d1 + d2 * d2 > lim:
+            moved[i] = 1
+            nm += 1
+    if full or nm > REFRESH_FULL * n:
+        return rebuild_contacts(x, r, skin, rmax, B, C, delay, k_join)
+    xb = xb.copy()
+    F = np.empty(nm, dtype=np.int64)
+    t = 0
+    for i in range(n):
+        if moved[i]:
+            F[t] = i
+            t += 1
+            for d in range(3):
+                xb[i, d] = x[i, d]
+    ni, nj = pairs_of_moved(xb, r, skin, rmax, moved, F)
+    nbond = find_pair_bonds(ni, nj, B.ptr, B.idx, B.side, B.i, B.j)
+    oi, oj, ob, oT = C.i, C.j, C.bond, C.T
+    nn = len(ni)
+    total = nn
+    for p in range(len(oi)):
+        if not (moved[oi[p]] or moved[oj[p]]):
+            total += 1
+    ci = np.empty(total, dtype=np.int64)
+    cj = np.empty(total, dtype=np.int64)
+    cb = np.empty(total, dtype=np.int64)
+    T = np.zeros((total, 3))
+    q = 0
+    t = 0
+    for p in range(len(oi) + 1):
+        # the new pairs that come before old pair p (all of them after the last one)
+        while q < nn and (p == len(oi) or ni[q] < oi[p] or (ni[q] == oi[p] and nj[q] < oj[p])):
+            ci[t] = ni[q]
+            cj[t] = nj[q]
+            cb[t] = nbond[q]
+            q += 1
+            t += 1
+        if p == len(oi):
+            break
+        i, j = oi[p], oj[p]
+        if moved[i] or moved[j]:
+            if q < nn and ni[q] == i and nj[q] == j:    # found again: its spring stays
+                ci[t] = i
+                cj[t] = j
+                cb[t] = nbond[q]
+                T[t, 0], T[t, 1], T[t, 2] = oT[p, 0], oT[p, 1], oT[p, 2]
+                q += 1
+                t += 1
+        else:
+            ci[t] = i
+            cj[t] = j
+            cb[t] = ob[p]
+            T[t, 0], T[t, 1], T[t, 2] = oT[p, 0], oT[p, 1], oT[p, 2]
+            t += 1
+    join_broken_pairs(cb, B.alive, B.break_step, k_join)
+    return new_contacts(n, ci, cj, cb, T, np.zeros((total, N_LOAD)),
+                        np.zeros(total, dtype=np.uint8), np.zeros(total), xb, C.x_ref,
+                        B.alive, delay)
+
+
+@njit(cache=True)
+def list_event(k, istate, C, x, ids):
+    """The start of a list update at step k: a rebuild when a particle moved skin/2 from
+    x_ref (SPEC 3.6's trigger: x_ref = x for the particles `ids`, the pairs of the bonds
+    broken so far join the contacts, the rod glue is re-picked) or else a refresh (a
+    particle moved skin/2 from its own x_build). Returns whether it is a rebuild."""
+    rebuild = istate[IS_REBUILD] != 0
+    if rebuild:
+        for s in range(len(ids)):
+            i = ids[s]
+            for d in range(3):
+                C.x_ref[i, d] = x[i, d]
+        istate[IS_JOIN] = k
+        istate[IS_NREBUILD] += 1
+    else:
+        istate[IS_NREFRESH] += 1
+    istate[IS_REBUILD] = 0
+    istate[IS_REFRESH] = 0
+    return rebuild
 
 
 @njit(cache=True)
@@ -328,7 +456,7 @@ def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, 
     already summed the bonds into Fp[i], Mp[i], unless the particle is one to
     `gather` its rows (bond_forces). Returns its wall and ball terms (rod force and
     energy, ball force and energy, top platen force) and its kinetic, rotational and
-    gravity energies and squared displacement since the last build."""
+    gravity energies and squared displacements from its x_build and from x_ref."""
     lo = B.ptr[i]
     hi = B.ptr[i + 1]
     if direct and not gather[i]:
@@ -406,15 +534,20 @@ def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, 
     d0 = x[i, 0] - C.x_build[i, 0]
     d1 = x[i, 1] - C.x_build[i, 1]
     d2 = x[i, 2] - C.x_build[i, 2]
+    e0 = x[i, 0] - C.x_ref[i, 0]
+    e1 = x[i, 1] - C.x_ref[i, 1]
+    e2 = x[i, 2] - C.x_ref[i, 2]
     ke = 0.5 * m * (va0 * va0 + va1 * va1 + va2 * va2)
     krot = 0.5 * P.inertia[i] * (wa0 * wa0 + wa1 * wa1 + wa2 * wa2)
-    return fr, er, bfx, bfy, bfz, be, ft, ke, krot, pe, d0 * d0 + d1 * d1 + d2 * d2
+    return (fr, er, bfx, bfy, bfz, be, ft, ke, krot, pe, d0 * d0 + d1 * d1 + d2 * d2,
+            e0 * e0 + e1 * e1 + e2 * e2)
 
 
 @njit(cache=True, parallel=True)
 def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, direct, gather):
     """particle_step for the particles `ids`, in chunks of PARTICLE_CHUNK: per chunk the
-    dense sums part[c] = (kinetic, rotational, gravity energy, max squared displacement),
+    dense sums part[c] = (kinetic, rotational, gravity energy, max squared displacements
+    from x_build and from x_ref),
     and the rows of its particles touching a wall or the ball written to out[1 + lo:]
     (lo: the chunk's first position), wcount[c] of them."""
     dt = prm[P_DT]
@@ -437,16 +570,18 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, dir
         krot = 0.0
         pe = 0.0
         dmax = 0.0
+        emax = 0.0
         cnt = 0
         for s in range(lo, min(n, lo + PARTICLE_CHUNK)):
             i = ids[s]
-            fr, er, bfx, bfy, bfz, be, ft, kei, kri, pei, d2 = particle_step(
+            fr, er, bfx, bfy, bfz, be, ft, kei, kri, pei, d2, e2 = particle_step(
                 i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
                 use_contacts, rod_contact, d_bottom, d_top, direct, gather)
             ke += kei
             krot += kri
             pe += pei
             dmax = max(dmax, d2)
+            emax = max(emax, e2)
             if (fr != 0.0 or er != 0.0 or bfx != 0.0 or bfy != 0.0 or bfz != 0.0
                     or be != 0.0 or ft != 0.0):
                 row = 1 + lo + cnt
@@ -464,6 +599,7 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, dir
         part[ch, 1] = krot
         part[ch, 2] = pe
         part[ch, 3] = dmax
+        part[ch, 4] = emax
         wcount[ch] = cnt
 
 
@@ -498,7 +634,7 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
                        cpart)
     n = len(part_ids)
     nch = (n + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
-    part = np.zeros((max(nch, 1), 4))
+    part = np.zeros((max(nch, 1), 5))
     wcount = np.zeros(max(nch, 1), dtype=np.int64)
     integrate_particles(part_ids, P, B, C, W, ball, prm, iprm, part, wcount, out,
                         nparts > 0, gather)
@@ -517,6 +653,7 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
         out[0, H_KROT] += part[ch, 1]
         out[0, H_PE] += part[ch, 2]
         out[0, H_DISP2] = max(out[0, H_DISP2], part[ch, 3])
+        out[0, H_DREF2] = max(out[0, H_DREF2], part[ch, 4])
     out[0, H_NBRK] = nbrk
     if record:
         for t in range(len(epart)):
@@ -533,15 +670,19 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
 def step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
     """Stage 3: combine the reduction blocks (identically on every rank; red[r, 0, 0] is
     block r's length, red[r, 1:1 + length] the block), move a free ball, set the rebuild
-    trigger, check for blow-up, record. Returns (status, nrec)."""
+    and refresh triggers (list_update), check for blow-up, record. Returns
+    (status, nrec)."""
     nr = red.shape[0]
     dense = np.zeros(RED_W)
     d2 = 0.0
+    e2 = 0.0
     nsp = 0
     for r in range(nr):
         for c in range(RED_W):
             if c == H_DISP2:
                 d2 = max(d2, red[r, 1, c])
+            elif c == H_DREF2:
+                e2 = max(e2, red[r, 1, c])
             else:
                 dense[c] += red[r, 1, c]
         nsp += int(red[r, 0, 0]) - 1
@@ -582,8 +723,10 @@ def step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
     fbx, fby, fbz = sums[R_BFX], sums[R_BFY], sums[R_BFZ]
     ball_ke, ball_pe = ball_step(mode, ball, prm, fbx, fby, fbz, dyb)
     skin = prm[P_SKIN]
-    if d2 > 0.25 * skin * skin:
+    if e2 > 0.25 * skin * skin:
         istate[IS_REBUILD] = 1
+    if d2 > 0.25 * skin * skin:
+        istate[IS_REFRESH] = 1
     ke = dense[H_KE] + dense[H_KROT]
     if not (ke < prm[P_KE_LIMIT]):  # NaN or exploding
         return ST_BLOWUP, nrec
@@ -614,16 +757,16 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
     for s in range(nsteps):
         k = step0 + s
         dyb, nbrk, nbond = step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, 0)
-        if istate[IS_REBUILD]:
+        if istate[IS_REBUILD] or istate[IS_REFRESH]:
+            full = istate[IS_NREBUILD] == 0 or iprm[I_FULL_SEARCH] != 0
+            rebuild = list_event(k, istate, C, P.x, part_ids)
             if iprm[I_CONTACTS] != 0:
-                C = rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C,
-                                     iprm[I_CONTACT_DELAY] != 0)
+                C = refresh_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C,
+                                     iprm[I_CONTACT_DELAY] != 0, istate[IS_JOIN], full)
             else:
                 C.x_build[:, :] = P.x
-            if iprm[I_ROD_REBOND]:
+            if rebuild and iprm[I_ROD_REBOND]:
                 pick_rod_bonded(P.x, part_ids, W.rod_tagged, prm[P_ROD_BAND], W.rod_bonded)
-            istate[IS_REBUILD] = 0
-            istate[IS_NREBUILD] += 1
         record = k % rec_every == 0
         red[0, 0, 0] = step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids[:nbond],
                                    owner, 0, nbrk, record, s == nsteps - 1, nparts, gather,
