@@ -34,6 +34,7 @@ def profile(sim, reps):
     from silcsim.engine.contacts import PAIR_CHUNK, contact_forces
     from silcsim.engine.state import (
         I_CONTACT_DELAY,
+        IS_GAP,
         IS_JOIN,
         IS_NREBUILD,
         IS_NREFRESH,
@@ -103,12 +104,14 @@ def profile(sim, reps):
 
     delay = iprm[I_CONTACT_DELAY] != 0
     join = sim.istate[IS_JOIN]
+    gap = sim.istate[IS_GAP] * prm[P_DT]
 
     def rebuild():
         rebuild_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C, delay, join)
 
     def refresh():
-        refresh_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C, delay, join, False)
+        refresh_contacts(P.x, P.v, P.r, prm[P_SKIN], prm[P_RMAX], gap, B, C, delay, join,
+                         False)
 
     for f in (bonds, contacts, particles, removal, rebuild, refresh):
         f()

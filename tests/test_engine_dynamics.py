@@ -487,16 +487,20 @@ def test_refreshing_the_moved_particles_pairs_gives_the_bits_of_full_searches(af
     channels, bit for bit, and every touching pair is in the list at every check."""
     from silcsim.config import load_config
     from silcsim.engine.neighbours import build_pairs
-    from silcsim.engine.state import I_FULL_SEARCH, IS_NREBUILD, IS_NREFRESH
+    from silcsim.engine.state import I_FULL_SEARCH, IS_NREBUILD, IS_NREFRESH, IS_REFRESH
     from silcsim.experiments.silc import build_silc
 
-    cfg = load_config(ROOT / "configs" / "demo.yaml",
-                      ["ball.mode=dynamic", "ball.speed=8", "run.threads=1",
+    geo = ROOT / "tests" / "data" / "esys" / "silc_r064.geo"     # 5,126 spheres
+    cfg = load_config(ROOT / "configs" / "esys-reference.yaml",
+                      [f"specimen.from_geo={geo}", "specimen.r_min=0.16", "specimen.r_max=0.64",
+                       "ball.mode=dynamic", "ball.speed=30", "run.threads=1",
                        f"run.contact_after_break={after_break}"])
     a, _, _ = build_silc(cfg)
     b, _, _ = build_silc(cfg)
     b.iprm[I_FULL_SEARCH] = 1
+    differed = False
     for _ in range(30):
+        a.istate[IS_REFRESH] = 1        # a refresh without a rebuild, as acceleration makes
         a.run(100)
         b.run(100)
         P = a.particles
@@ -504,8 +508,10 @@ def test_refreshing_the_moved_particles_pairs_gives_the_bits_of_full_searches(af
         touch = np.linalg.norm(P.x[ti] - P.x[tj], axis=1) < P.r[ti] + P.r[tj]
         listed = set(zip(a.contacts.i.tolist(), a.contacts.j.tolist()))
         assert set(zip(ti[touch].tolist(), tj[touch].tolist())) <= listed, a.step
-    assert a.n_broken > 500, "the test should fragment the specimen"
-    assert a.istate[IS_NREFRESH] > 50 and b.istate[IS_NREFRESH] == 0
+        differed |= not np.array_equal(a.contacts.i, b.contacts.i)
+    assert a.n_broken > 3000, "the test should fragment the specimen"
+    assert a.istate[IS_NREFRESH] >= 20 and b.istate[IS_NREFRESH] == 0
+    assert differed, "the refreshed and the fully searched lists should differ"
     assert a.istate[IS_NREBUILD] == b.istate[IS_NREBUILD]
     for f in ("x", "v", "q", "w"):
         assert np.array_equal(getattr(a.particles, f), getattr(b.particles, f)), f

@@ -2,9 +2,10 @@
 home of the project's cell grids: the engine's static grid (also used for the packer's
 bonds, `pairs_within_gap`) and the packer's incremental grid (`cell_of`, `linked_insert`).
 
-Candidate pairs (i < j, sorted by (i, j)) are all pairs with d < r_i + r_j + skin.
-The list is rebuilt when a particle has moved more than skin/2 since the last build;
-tangential contact history is carried over by merging the sorted lists.
+Candidate pairs (i < j, sorted by (i, j)) are all pairs with d < r_i + r_j + skin
+(build_pairs), or, between rebuilds, those of the particles that moved, searched again
+at their new positions (pairs_of_moved; stepper.refresh_contacts); tangential contact
+history is carried over by merging the sorted lists.
 """
 import numpy as np
 from numba import njit, prange

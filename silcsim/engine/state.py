@@ -98,9 +98,10 @@ ST_DONE, ST_BUFFER_FULL, ST_BLOWUP = 0, 1, 2
 # integer run state (istate): a rebuild is due (a particle moved skin/2 from x_ref); how
 # many; broken bonds; a refresh of the list is due (a particle moved skin/2 from its own
 # x_build); how many refreshes; the step of the last rebuild (a broken bond's pair joins
-# the contacts if it broke at or before it, with contact_after_break: rebuild)
-IS_REBUILD, IS_NREBUILD, IS_BROKEN, IS_REFRESH, IS_NREFRESH, IS_JOIN = range(6)
-N_ISTATE = 6
+# the contacts if it broke at or before it, with contact_after_break: rebuild); the
+# steps between the last two rebuilds
+IS_REBUILD, IS_NREBUILD, IS_BROKEN, IS_REFRESH, IS_NREFRESH, IS_JOIN, IS_GAP = range(7)
+N_ISTATE = 7
 
 # A step's reduction block (one per MPI rank; a serial run is one rank): row 0 holds
 # dense partial sums, each further row one particle touching a wall or the ball (these

@@ -5,8 +5,9 @@ over all particles; silcsim.engine.mpi runs the same functions over a rank's own
 particles, bonds and pairs, with communication between them:
 
 1. `step_start`: move a kinematic ball / the platens by f(k) v0 dt; remove the bonds
-   whose criterion exceeded 1 in the previous step. Then, when flagged, the neighbour
-   rebuild (serial: `rebuild_contacts`; MPI: migration and halo first).
+   whose criterion exceeded 1 in the previous step. Then, when flagged, the list update
+   (`list_event`: a rebuild, or a refresh of the moved particles' pairs; serial:
+   `refresh_contacts`; MPI: migration and halo, then its ranks' full search).
 2. `step_forces`: bonds, contacts (each pair's loads into its row), then per
    particle: gather its rows through its CSR (bonds, then contacts: a fixed order, so the
    result does not depend on the thread count or the decomposition; the bonds run in
@@ -64,6 +65,7 @@ from .state import (
     I_ROD_CONTACT,
     I_ROD_REBOND,
     IS_BROKEN,
+    IS_GAP,
     IS_JOIN,
     IS_NREBUILD,
     IS_NREFRESH,
@@ -312,18 +314,21 @@ def rebuild_contacts(x, r, skin, rmax, B, C, delay, k_join):
     return contacts_from_pairs(x.copy(), C.x_ref, ci, cj, C.i, C.j, C.T, B, delay, k_join)
 
 
-# a refresh searches again the pairs of the particles that moved more than this fraction
+# a refresh searches again the pairs of the particles that have moved, or at their speed
+# will have moved by the next rebuild (the last interval ahead), more than this fraction
 # of the skin since their own last search; all pairs (rebuild_contacts) when more than
-# REFRESH_FULL of the particles did
+# REFRESH_FULL of the particles have
 REFRESH_MOVE = 0.25
 REFRESH_FULL = 0.2
 
 
 @njit(cache=True)
-def refresh_contacts(x, r, skin, rmax, B, C, delay, k_join, full):
+def refresh_contacts(x, v, r, skin, rmax, ahead, B, C, delay, k_join, full):
     """The candidate-pair list after a rebuild or a refresh (the serial run): the
-    particles that moved more than REFRESH_MOVE skin from their x_build get x_build = x
-    and their pairs searched again against every other particle's x_build; the other
+    particles whose distance from their x_build plus |v| `ahead` (a time) exceeds
+    REFRESH_MOVE skin get x_build = x and their pairs searched again against every
+    other particle's x_build (the others stay within skin/2 of theirs until the next
+    rebuild at their speed, so they seldom make a refresh due); the other
     pairs are kept. A pair is then listed iff |xb_i - xb_j| < r_i + r_j + skin at the
     two particles' own build positions, which keeps every touching pair in the list
     until one of them moves skin/2 from its x_build (the refresh trigger): the touching
@@ -331,14 +336,15 @@ def refresh_contacts(x, r, skin, rmax, B, C, delay, k_join, full):
     forces. `full`, or more than REFRESH_FULL of the particles moved: rebuild_contacts."""
     n = len(r)
     xb = C.x_build
-    lim = (REFRESH_MOVE * skin) ** 2
+    lim = REFRESH_MOVE * skin
     moved = np.zeros(n, dtype=np.uint8)
     nm = 0
     for i in range(n):
         d0 = x[i, 0] - xb[i, 0]
         d1 = x[i, 1] - xb[i, 1]
         d2 = x[i, 2] - xb[i, 2]
-        if d0 * d0 + d1 * d1 + d2 * d2 > lim:
+        s2 = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
+        if math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + math.sqrt(s2) * ahead > lim:
             moved[i] = 1
             nm += 1
     if full or nm > REFRESH_FULL * n:
@@ -409,6 +415,7 @@ def list_event(k, istate, C, x, ids):
             i = ids[s]
             for d in range(3):
                 C.x_ref[i, d] = x[i, d]
+        istate[IS_GAP] = k - istate[IS_JOIN]
         istate[IS_JOIN] = k
         istate[IS_NREBUILD] += 1
     else:
@@ -761,7 +768,8 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
             full = istate[IS_NREBUILD] == 0 or iprm[I_FULL_SEARCH] != 0
             rebuild = list_event(k, istate, C, P.x, part_ids)
             if iprm[I_CONTACTS] != 0:
-                C = refresh_contacts(P.x, P.r, prm[P_SKIN], prm[P_RMAX], B, C,
+                C = refresh_contacts(P.x, P.v, P.r, prm[P_SKIN], prm[P_RMAX],
+                                     istate[IS_GAP] * prm[P_DT], B, C,
                                      iprm[I_CONTACT_DELAY] != 0, istate[IS_JOIN], full)
             else:
                 C.x_build[:, :] = P.x
