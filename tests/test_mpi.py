@@ -161,6 +161,20 @@ nsteps, ck_at = int(nsteps), int(ck_at)
 cfg = load_config(config, ["ball.mode=dynamic", "ball.speed=8", "run.threads=1",
                            f"run.decomposition_axis={axes}"])
 comm = smpi.world()
+# a serial checkpoint first (every rank runs it; rank 0 writes it): its list was refreshed
+# per particle, which the decomposed run must take over
+decompose = smpi.distribute
+smpi.distribute = lambda s, axes="x", comm=None: s
+first, _, _ = build_silc(cfg)
+first.run(ck_at)
+if comm.Get_rank() == 0:
+    first.save_checkpoint(ck + ".serial.npz")
+comm.Barrier()
+smpi.distribute = decompose
+mix, _, _ = build_silc(cfg)
+mix.load_checkpoint(ck + ".serial.npz")
+mix.run(nsteps - ck_at)
+mix.gather()
 sim, _, _ = build_silc(cfg)
 assert type(sim) is smpi.ParallelSimulation, type(sim)
 sim.run(ck_at)
@@ -212,6 +226,10 @@ if sim.rank == 0:
             and all(np.array_equal(u, w) for u, w in zip(touching(again.contacts),
                                                          touching(ser.contacts)))):
         bad.append("mpi resume")
+    if not (np.array_equal(mix.particles.x, ser.particles.x)
+            and all(np.array_equal(u, w) for u, w in zip(touching(mix.contacts),
+                                                         touching(ser.contacts)))):
+        bad.append("mpi resumes serial")
     print(f"RESULT bad={bad} migrated={migrated} history_moved={moved} "
           f"broken={ser.n_broken}/{ser.n_bonds}")
 """
@@ -223,7 +241,8 @@ def test_decomposed_state_is_bit_identical(tmp_path, ranks, axes):
     boxes, contact history follows them, half the bonds break; every array of the state
     (positions, orientations, bonds, the touching pairs and their history, the rebuild
     positions, rod glue) equals the serial run's bit for bit, and a serial run resumes a
-    checkpoint written mid-run by the MPI run, and so does a new MPI run."""
+    checkpoint written mid-run by the MPI run, and so does a new MPI run; an MPI run
+    resumes a serial checkpoint (whose list was refreshed per particle) as well."""
     _require_mpi()
     script = tmp_path / "check.py"
     script.write_text(_STATE_CHECK)
