@@ -66,7 +66,9 @@ def run_silcsim(cfg, out: Path):
     from silcsim.experiments import run_job
     warm = json.loads(json.dumps(cfg))
     warm["run"]["stop"] = "fixed"
-    warm["run"]["duration"] = 0.002
+    warm["run"]["max_steps"] = 200        # steps from the first one: a run of a few
+    # hundredths of a ms after contact can end before the first step (the ball starts
+    # some way above it), which left the kernels to compile inside the timed run
     run_job(warm, out / "warmup", progress=False)        # compiles (or loads) the kernels
     t0 = time.perf_counter()
     row = run_job(cfg, out / "run", progress=False)
