@@ -324,16 +324,16 @@ REFRESH_FULL = 0.2
 
 @njit(cache=True)
 def refresh_contacts(x, v, r, skin, rmax, ahead, B, C, delay, k_join, full):
-    """The candidate-pair list after a rebuild or a refresh (the serial run): the
+    """The candidate-pair list after a rebuild or a refresh (the serial run). The
     particles whose distance from their x_build plus |v| `ahead` (a time) exceeds
     REFRESH_MOVE skin get x_build = x and their pairs searched again against every
-    other particle's x_build (the others stay within skin/2 of theirs until the next
-    rebuild at their speed, so they seldom make a refresh due); the other
-    pairs are kept. A pair is then listed iff |xb_i - xb_j| < r_i + r_j + skin at the
-    two particles' own build positions, which keeps every touching pair in the list
-    until one of them moves skin/2 from its x_build (the refresh trigger): the touching
-    pairs, their springs and their order are those of a full search, and so are the
-    forces. `full`, or more than REFRESH_FULL of the particles moved: rebuild_contacts."""
+    other particle's x_build; all other pairs are kept (those particles stay within
+    skin/2 of their x_build until the next rebuild at their speed, so a refresh is
+    seldom due). A pair is then listed iff |xb_i - xb_j| < r_i + r_j + skin at the two
+    particles' own build positions, which keeps every touching pair listed until one of
+    them moves skin/2 from its x_build (the refresh trigger): the touching pairs, their
+    springs and their order, and so the forces, are those of a full search. With
+    `full`, or more than REFRESH_FULL of the particles moved: rebuild_contacts."""
     n = len(r)
     xb = C.x_build
     lim = REFRESH_MOVE * skin
@@ -677,7 +677,7 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
 def step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
     """Stage 3: combine the reduction blocks (identically on every rank; red[r, 0, 0] is
     block r's length, red[r, 1:1 + length] the block), move a free ball, set the rebuild
-    and refresh triggers (list_update), check for blow-up, record. Returns
+    and refresh triggers (list_event), check for blow-up, record. Returns
     (status, nrec)."""
     nr = red.shape[0]
     dense = np.zeros(RED_W)
