@@ -58,7 +58,7 @@ def profile(sim, reps):
     prm, iprm = sim.prm, sim.iprm
     ids, bids, owner = sim._part_ids, sim._bond_ids, sim._owner
     nb = len(bids)
-    epart = np.zeros((max(1, (nb + BOND_LANES - 1) // BOND_LANES), 2))
+    epart = np.zeros((max(1, (nb + BOND_LANES - 1) // BOND_LANES), 3))
     cpart = np.zeros((max(1, (len(C.i) + PAIR_CHUNK - 1) // PAIR_CHUNK), 2))
     nch = max(1, (len(ids) + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK)
     part = np.zeros((nch, 4))

@@ -25,8 +25,9 @@ def _numba_cache_dir() -> str:
 
 
 _os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
-# OpenMP threads that spin while waiting collapse when a core is shared (2 threads on a
-# busy 2-core node ran slower than one); passive waiting costs ~15 % on an idle machine.
+# OpenMP threads that spin while waiting collapse when a core is shared: two 2-thread
+# runs on 2 cores took 4x as long with ACTIVE as with PASSIVE (and 14x with a spin of
+# 1e5). On an idle machine short spins gained nothing measurable (docs/performance.md).
 # Set OMP_WAIT_POLICY=ACTIVE for dedicated nodes.
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 try:  # numba may already be imported by the caller

@@ -479,6 +479,7 @@ def test_vector_lanes_equal_the_scalar_bond_bit_for_bit():
         material_rows,
         part_bounds,
     )
+    from silcsim.engine.state import BOND_FAILING
 
     rng = np.random.default_rng(3)
     m = 1000
@@ -504,7 +505,7 @@ def test_vector_lanes_equal_the_scalar_bond_bit_for_bit():
     alive = np.ones(m, dtype=np.uint8)
     load = np.zeros((m, 9))
     crit, energy, bend = np.zeros(m), np.zeros(m), np.zeros(m)
-    ep = np.zeros(((m + BOND_LANES - 1) // BOND_LANES, 2))
+    ep = np.zeros(((m + BOND_LANES - 1) // BOND_LANES, 3))
     args = (np.arange(m), x, q, r, bi, bj, D, mat, rows)
     owner = np.zeros(2 * m, dtype=np.int64)
     Fp, Mp = np.zeros((2 * m, 3)), np.zeros((2 * m, 3))
@@ -535,6 +536,7 @@ def test_vector_lanes_equal_the_scalar_bond_bit_for_bit():
         lane = np.r_[x[bi[k]], x[bj[k]], q[bi[k]], q[bj[k]], D[k]].reshape(-1, 1)
         in_lanes[k] = not _beam_lane(lane, 0, kr, ks, kb, kt, l0, lv1, lv2)[-1]
     assert ep[:, 0].sum() == pytest.approx(energy.sum(), rel=1e-12)
+    assert ep[:, 2].sum() == np.sum(crit > 1.0) == np.sum(alive == BOND_FAILING) > 0
     # the small deformations away from -z in body frame 1 are all computed in the lanes,
     # the bonds at and near -z and most large deformations by the scalar function
     uz = D[:, 2] / np.linalg.norm(D, axis=1)

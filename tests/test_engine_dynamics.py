@@ -406,7 +406,7 @@ def test_bond_loads_added_directly_or_through_rows_give_the_same_bits():
         P.F[:] = 0.0
         P.M[:] = 0.0
         B.load[:] = np.nan       # rows the particle stage must not read
-        ep = np.zeros(((len(ids) + BOND_LANES - 1) // BOND_LANES, 2))
+        ep = np.zeros(((len(ids) + BOND_LANES - 1) // BOND_LANES, 3))
         bond_forces(ids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm, B.alive.copy(),
                     B.load, B.crit, B.energy, B.bend, True, False, sim._owner, 0, ep,
                     bounds, gather, P.F, P.M)
@@ -477,6 +477,24 @@ def test_leaving_broken_bonds_out_of_the_kernels_changes_no_trajectory(monkeypat
     forces = [c for c in CHANNELS if not c.endswith("_mJ")]
     assert np.array_equal(a.series()[forces].to_numpy(), b.series()[forces].to_numpy())
     assert np.allclose(a.series().to_numpy(), b.series().to_numpy(), rtol=1e-12, atol=1e-15)
+
+
+def test_skipping_the_removal_pass_after_steps_without_failures_changes_nothing():
+    """A step removes failed bonds only when the step before marked some (step_forces
+    counts them); a run of single steps, each of which scans every bond because its
+    run starts not knowing, removes the same bonds at the same steps: the same bits."""
+    a = impact_system()
+    a.run(600)
+    b = impact_system()
+    for _ in range(600):
+        b.run(1)
+    assert a.n_broken > 0, "the test should break some bonds"
+    assert len(np.unique(a.bonds.break_step[a.bonds.alive == 0])) > 5
+    assert np.array_equal(a.bonds.break_step, b.bonds.break_step)
+    assert np.array_equal(a.bonds.alive, b.bonds.alive)
+    for f in ("x", "v", "q", "w"):
+        assert np.array_equal(getattr(a.particles, f), getattr(b.particles, f)), f
+    assert np.array_equal(a.series().to_numpy(), b.series().to_numpy())
 
 
 @pytest.mark.parametrize("after_break", ["immediate", "rebuild"])

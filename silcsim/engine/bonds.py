@@ -557,9 +557,12 @@ def _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, 
             b = ids[lo + t]
             for k in range(9):
                 load[b, k] = o[O_F0 + k, t]
+    nfail = 0
     for t in range(m):
         if o[O_CRIT, t] > 1.0:
             alive[ids[lo + t]] = BOND_FAILING
+            nfail += 1
+    epart[blk, 2] = nfail
     if fields:
         for t in range(m):
             b = ids[lo + t]
@@ -661,7 +664,8 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
     lanes branch-free (vectorised), recompute the few large-angle or broken bonds with
     the exact scalar function, scatter. With `record`, per block the sums of the bond
     energies (ESyS's stored energy, and mb^2/2kb: the part of the bending work it leaves
-    out) over bonds whose first particle has owner `me` (epart[block] = (energy, bend));
+    out) over bonds whose first particle has owner `me` (epart[block, :2] = (energy,
+    bend)); always epart[block, 2], the number of the block's bonds marked failing;
     with `fields` also the per-bond values crit, benergy and bbend and every row (the
     kernels write them on the last step of a run only: nothing inside a step reads them).
     """

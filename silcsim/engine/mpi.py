@@ -607,6 +607,7 @@ class ParallelSimulation(Simulation):
         # the local bonds the steps compute: the intact ones, compacted as bonds break
         act = intact_bonds(self.bonds, self.lbonds)
         nbond = len(act)
+        failing = -1        # bonds left failing by an earlier run: not known here
         for s in range(int(nsteps)):
             k = self.step
             t0 = clock()
@@ -615,7 +616,7 @@ class ParallelSimulation(Simulation):
             dyb, nbrk, nbond = step_start(k, self.bonds, self.contacts, self.walls,
                                           self.ball_state,
                                           self.prm, self.iprm, act, nbond, self.owner,
-                                          self.rank)
+                                          self.rank, failing)
             if self.istate[IS_REBUILD] or self.istate[IS_REFRESH]:
                 t1 = clock()
                 tm["compute"] += t1 - t0
@@ -628,11 +629,11 @@ class ParallelSimulation(Simulation):
             record = k % self.record_every == 0
             if len(self._red_local) != len(self.owned) + 1:
                 self._red_local = np.empty((len(self.owned) + 1, RED_W))
-            nred = step_forces(self.particles, self.bonds, self.contacts, self.walls,
-                               self.ball_state, self.prm, self.iprm, self.owned,
-                               act[:nbond], self.owner, self.rank, nbrk, record,
-                               s == nsteps - 1, nthreads, self._gather, self._plan,
-                               self._red_local)
+            nred, failing = step_forces(self.particles, self.bonds, self.contacts,
+                                        self.walls, self.ball_state, self.prm, self.iprm,
+                                        self.owned, act[:nbond], self.owner, self.rank,
+                                        nbrk, record, s == nsteps - 1, nthreads,
+                                        self._gather, self._plan, self._red_local)
             red = self._red_local[:nred]
             t1 = clock()
             reqs = self._ghost_start()

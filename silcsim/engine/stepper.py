@@ -247,10 +247,12 @@ def remove_failed_bonds(k, B, bond_ids, owner, me):
 
 
 @njit(cache=True)
-def step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, me):
+def step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, me, failing):
     """Stage 1 of step k: the prescribed motions, then the bond removals; bond_ids[:nbond]
     are the intact bonds computed here (kept so, in order, in place), and the pairs of
     removed bonds join the contact CSR (unless contacts wait for the next rebuild).
+    `failing`: how many of them the last step marked failing (step_forces; < 0: not
+    known, as at the start of a run), so that the removal pass runs only when needed.
     Returns (ball displacement, bonds removed whose first particle is owned, nbond)."""
     dt = prm[P_DT]
     dyb = 0.0
@@ -262,7 +264,9 @@ def step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, me):
     for wi in range(2):
         if W.wall_v[wi] != 0.0:
             W.wall_d[wi] += kinematic_ball_step(k, prm[P_WALL_RAMP], W.wall_v[wi], dt)
-    nbrk, removed = remove_failed_bonds(k, B, bond_ids[:nbond], owner, me)
+    nbrk, removed = 0, 0
+    if failing != 0:
+        nbrk, removed = remove_failed_bonds(k, B, bond_ids[:nbond], owner, me)
     if removed > 0:
         nbond = _keep_intact(bond_ids, nbond, B.alive)
         if iprm[I_CONTACTS] != 0 and iprm[I_CONTACT_DELAY] == 0:
@@ -616,7 +620,8 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
     """Stage 2: the loads of the bonds `bond_ids` and of the contact list, then the
     particles `part_ids`. Fills the reduction block `out` (len(part_ids) + 1 rows at
     least): out[0] the dense sums, out[1:nrows] the wall/ball rows in particle order.
-    Returns nrows. With `record` the bond and contact energies are summed too (over
+    Returns (nrows, how many bonds were marked failing: step_start removes them at the
+    next step). With `record` the bond and contact energies are summed too (over
     the bonds and pairs whose first particle has owner `me`); with `fields` the bonds'
     own criterion and energies are written (bond_forces). The bonds run in `nparts`
     parts (the thread count), each adding its loads to the particles directly, but
@@ -624,7 +629,7 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
     up the rows; nparts 0: every particle adds up the rows. `plan` = (parts, cuts) that
     `gather` was made for (at least nparts + 1 long to be kept; -1: none yet)."""
     nbid = len(bond_ids)
-    epart = np.zeros((max(1, (nbid + BOND_LANES - 1) // BOND_LANES), 2))
+    epart = np.zeros((max(1, (nbid + BOND_LANES - 1) // BOND_LANES), 3))
     bounds = plan_parts(bond_ids, nparts, B.ptr, B.idx, gather, plan)
     if nparts > 0:
         P.F[:, :] = 0.0
@@ -669,7 +674,7 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
         for t in range(len(cpart)):
             out[0, H_CONT_E] += cpart[t, 0]
             out[0, H_TOUCH] += cpart[t, 1]
-    return row
+    return row, int(epart[:, 2].sum())
 
 
 # --- stage 3 -----------------------------------------------------------------------------
@@ -761,9 +766,11 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
     nb = len(B.i)
     blk = red[0, 1:]
     nbond = len(bond_ids)
+    failing = -1        # bonds left failing by an earlier run: not known here
     for s in range(nsteps):
         k = step0 + s
-        dyb, nbrk, nbond = step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, 0)
+        dyb, nbrk, nbond = step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, 0,
+                                      failing)
         if istate[IS_REBUILD] or istate[IS_REFRESH]:
             full = istate[IS_NREBUILD] == 0 or iprm[I_FULL_SEARCH] != 0
             rebuild = list_event(k, istate, C, P.x, part_ids)
@@ -776,9 +783,10 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
             if rebuild and iprm[I_ROD_REBOND]:
                 pick_rod_bonded(P.x, part_ids, W.rod_tagged, prm[P_ROD_BAND], W.rod_bonded)
         record = k % rec_every == 0
-        red[0, 0, 0] = step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids[:nbond],
-                                   owner, 0, nbrk, record, s == nsteps - 1, nparts, gather,
-                                   plan, blk)
+        nrows, failing = step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids[:nbond],
+                                     owner, 0, nbrk, record, s == nsteps - 1, nparts, gather,
+                                     plan, blk)
+        red[0, 0, 0] = nrows
         status, nrec = step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every,
                                 dyb, nb)
         if status == ST_BLOWUP:
