@@ -159,7 +159,7 @@ def model(a) -> dict:
     sys.path.insert(0, str(HERE))
     from silcsim.engine import Ball, Material, Rod, Simulation
     from silcsim.engine.bonds import BOND_LANES, bond_forces, part_bounds
-    from silcsim.engine.contacts import PAIR_CHUNK, contact_forces
+    from silcsim.engine.contacts import contact_chunks, contact_forces
     from silcsim.engine.mpi import GHOST_W, RED_W, _box_of, _halo_targets, grid_counts
     from silcsim.engine.neighbours import build_pairs
     from silcsim.engine.state import PARTICLE_CHUNK
@@ -182,20 +182,20 @@ def model(a) -> dict:
     P, B, C, W = sim.particles, sim.bonds, sim.contacts, sim.walls
     skin = sim.skin
     own = sim._owner
-    ep = np.zeros((len(B.i) // BOND_LANES + 1, 2))
+    ep = np.zeros((len(B.i) // BOND_LANES + 1, 3))
     # one rank, one thread: every bond adds its loads to the particles directly
     gather = np.zeros(n, dtype=np.uint8)
     t_b = _timed(bond_forces, sim._bond_ids, P.x, P.q, P.r, B.i, B.j, B.D, B.mat, B.mat_prm,
                  B.alive, B.load, B.crit, B.energy, B.bend, True, True, own, 0, ep,
                  part_bounds(len(sim._bond_ids), 1), gather, P.F, P.M)
     T = C.T.copy()
-    cp = np.zeros((len(C.i) // PAIR_CHUNK + 1, 2))
-    t_c = _timed(contact_forces, P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive, False, T, Y,
+    cp = np.zeros((contact_chunks(n), 2))
+    t_c = _timed(contact_forces, P.x, P.v, P.w, P.r, C.j, C.ptr, C.idx, C.side, T, Y,
                  0.25, 0.6, 0.6, sim.dt, C.load, C.live.copy(), C.energy, own, 0, cp)
     saved = [arr.copy() for arr in (P.x, P.v, P.q, P.w)]
     nch = n // PARTICLE_CHUNK + 1
     t_p = _timed(integrate_particles, sim._part_ids, P, B, C, W, sim.ball_state.copy(),
-                 sim.prm, sim.iprm, np.zeros((nch, 4)), np.zeros(nch, dtype=np.int64),
+                 sim.prm, sim.iprm, np.zeros((nch, 5)), np.zeros(nch, dtype=np.int64),
                  sim._red[0, 1:], True, gather)
     for arr, keep in zip((P.x, P.v, P.q, P.w), saved):
         arr[:] = keep

@@ -31,7 +31,7 @@ def profile(sim, reps):
     import numba
 
     from silcsim.engine.bonds import BOND_LANES, bond_forces, plan_parts
-    from silcsim.engine.contacts import PAIR_CHUNK, contact_forces
+    from silcsim.engine.contacts import contact_chunks, contact_forces
     from silcsim.engine.state import (
         I_CONTACT_DELAY,
         IS_GAP,
@@ -59,9 +59,9 @@ def profile(sim, reps):
     ids, bids, owner = sim._part_ids, sim._bond_ids, sim._owner
     nb = len(bids)
     epart = np.zeros((max(1, (nb + BOND_LANES - 1) // BOND_LANES), 3))
-    cpart = np.zeros((max(1, (len(C.i) + PAIR_CHUNK - 1) // PAIR_CHUNK), 2))
+    cpart = np.zeros((contact_chunks(len(C.ptr) - 1), 2))
     nch = max(1, (len(ids) + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK)
-    part = np.zeros((nch, 4))
+    part = np.zeros((nch, 5))
     wcount = np.zeros(nch, dtype=np.int64)
     out = np.zeros((len(ids) + 2, sim._red.shape[2]))
     # copies: the timed stages must not move the state
@@ -84,9 +84,8 @@ def profile(sim, reps):
     T = C.T.copy()    # the timed calls update their own copy of the springs
 
     def contacts():
-        contact_forces(P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive,
-                       iprm[I_CONTACT_DELAY] != 0, T, prm[P_CY], prm[P_CNU],
-                       prm[P_MU_S], prm[P_MU_D], prm[P_DT], C.load, C.live,
+        contact_forces(P.x, P.v, P.w, P.r, C.j, C.ptr, C.idx, C.side, T, prm[P_CY],
+                       prm[P_CNU], prm[P_MU_S], prm[P_MU_D], prm[P_DT], C.load, C.live,
                        C.energy, owner, 0, cpart)
 
     def particles():

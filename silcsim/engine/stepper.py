@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 from .bonds import BOND_LANES, bond_forces, plan_parts
-from .contacts import PAIR_CHUNK, contact_forces
+from .contacts import contact_chunks, contact_forces
 from .neighbours import (
     build_pairs,
     carry_history,
@@ -446,7 +446,7 @@ def gather_loads(lo, hi, idx, side, load, live, fx, fy, fz, mx, my, mz):
     side (unpredictable from entry to entry); -1.0 * f is exact, so the sums are
     those of += and -=."""
     for s in range(lo, hi):
-        p = idx[s]
+        p = np.uint64(idx[s])     # unsigned: no negative-index fix-up on each load
         if live[p]:
             sg = 1.0 - 2.0 * side[s]
             m = L_M1 + (L_M2 - L_M1) * side[s]
@@ -469,7 +469,7 @@ def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, 
     energy, ball force and energy, top platen force) and its kinetic, rotational and
     gravity energies and squared displacements from its x_build and from x_ref."""
     lo = B.ptr[i]
-    hi = B.ptr[i + 1]
+    hi = B.ptr[i + np.uint64(1)]
     if direct and not gather[i]:
         fx, fy, fz = Fp[i, 0], Fp[i, 1], Fp[i, 2]
         mx, my, mz = Mp[i, 0], Mp[i, 1], Mp[i, 2]
@@ -477,8 +477,8 @@ def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, 
         fx, fy, fz, mx, my, mz = gather_loads(lo, hi, B.idx, B.side, B.load, B.alive,
                                               0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if use_contacts:
-        fx, fy, fz, mx, my, mz = gather_loads(C.ptr[i], C.ptr[i + 1], C.idx, C.side, C.load,
-                                              C.live, fx, fy, fz, mx, my, mz)
+        fx, fy, fz, mx, my, mz = gather_loads(C.ptr[i], C.ptr[i + np.uint64(1)], C.idx,
+                                              C.side, C.load, C.live, fx, fy, fz, mx, my, mz)
     fr, er = rod_force(x[i, 1], P.x0[i, 1], P.r[i], W.rod_k[i], W.rod_bonded[i] != 0,
                        rod_contact, d_bottom)
     fy += fr
@@ -584,7 +584,7 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, dir
         emax = 0.0
         cnt = 0
         for s in range(lo, min(n, lo + PARTICLE_CHUNK)):
-            i = ids[s]
+            i = np.uint64(ids[s])     # unsigned: no negative-index fix-up on each load
             fr, er, bfx, bfy, bfz, be, ft, kei, kri, pei, d2, e2 = particle_step(
                 i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
                 use_contacts, rod_contact, d_bottom, d_top, direct, gather)
@@ -638,12 +638,11 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
                 B.crit, B.energy, B.bend, record, fields, owner, me, epart, bounds, gather,
                 P.F, P.M)
     use_contacts = iprm[I_CONTACTS] != 0
-    cpart = np.zeros((max(1, (len(C.i) + PAIR_CHUNK - 1) // PAIR_CHUNK), 2))
+    cpart = np.zeros((contact_chunks(len(C.ptr) - 1), 2))
     if use_contacts:
-        contact_forces(P.x, P.v, P.w, P.r, C.i, C.j, C.bond, B.alive,
-                       iprm[I_CONTACT_DELAY] != 0, C.T, prm[P_CY], prm[P_CNU], prm[P_MU_S],
-                       prm[P_MU_D], prm[P_DT], C.load, C.live, C.energy, owner, me,
-                       cpart)
+        contact_forces(P.x, P.v, P.w, P.r, C.j, C.ptr, C.idx, C.side, C.T, prm[P_CY],
+                       prm[P_CNU], prm[P_MU_S], prm[P_MU_D], prm[P_DT], C.load, C.live,
+                       C.energy, owner, me, cpart)
     n = len(part_ids)
     nch = (n + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
     part = np.zeros((max(nch, 1), 5))

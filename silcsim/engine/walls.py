@@ -29,6 +29,11 @@ def platen_glue_force(y, y0, k, d):
     return -k * dy, 0.5 * k * dy * dy
 
 
+# squared-distance margin of ball_contact_force's quick test: beyond it sqrt(dd) exceeds
+# radius + r by ~5e-11 relative, far above the round-off of the exact test
+BALL_CLEAR = 1.0 + 1e-10
+
+
 @njit(cache=True)
 def ball_contact_force(x, r, c, radius, k):
     """Force of the ball (centre c, radius Rs) on a particle: k*(r - dist) along the
@@ -36,7 +41,12 @@ def ball_contact_force(x, r, c, radius, k):
     d0 = x[0] - c[0]
     d1 = x[1] - c[1]
     d2 = x[2] - c[2]
-    dc = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    dd = d0 * d0 + d1 * d1 + d2 * d2
+    reach = radius + r
+    if dd > BALL_CLEAR * reach * reach:
+        # clear of the ball by far more than round-off: no root (most particles)
+        return (0.0, 0.0, 0.0), 0.0
+    dc = math.sqrt(dd)
     pen = r - (dc - radius)
     if pen <= 0.0 or dc == 0.0:
         return (0.0, 0.0, 0.0), 0.0
