@@ -57,68 +57,60 @@ def contact_chunks(n):
     return max(1, (n + CONTACT_CHUNK - 1) // CONTACT_CHUNK)
 
 
-@njit(cache=True, inline="always")
-def contact_chunk(c, x, v, w, r, cj, ptr, idx, side, T, youngs, poisson, mu_s, mu_d,
-                  dt, load, live, cenergy, owner, me, cpart):
-    """The pairs that can touch whose first particle lies in chunk c of CONTACT_CHUNK
-    particles: the entries of side 0 in their CSR (neighbours.fill_adjacency: the
-    pairs with no bond, or, without `delay`, a broken one), in ascending pair order.
-
-    A touching pair writes its row of loads (F1 on its first particle, -F1 on the second,
-    M1, M2) and is marked live; a pair that stops touching is cleared (its tangential
-    spring resets). cpart[c] = (energy, touching count) over pairs whose first particle
-    has owner `me`."""
-    esum = 0.0
-    nt = 0
-    for ii in range(c * CONTACT_CHUNK, min(len(ptr) - 1, (c + 1) * CONTACT_CHUNK)):
-        i = np.uint64(ii)       # unsigned: no negative-index fix-up on each load
-        for s in range(ptr[i], ptr[i + np.uint64(1)]):
-            if side[s] != 0:
-                continue
-            p = np.uint64(idx[s])
-            j = np.uint64(cj[p])
-            # frictional_contact's own distance test first, so that the pairs that do
-            # not touch (most of them) read only the two positions
-            d0 = x[i, 0] - x[j, 0]
-            d1 = x[i, 1] - x[j, 1]
-            d2 = x[i, 2] - x[j, 2]
-            d = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            touching = False
-            if d < r[i] + r[j] and d != 0.0:
-                F1, M1, M2, Tn, e, touching = frictional_contact(
-                    (x[i, 0], x[i, 1], x[i, 2]), (x[j, 0], x[j, 1], x[j, 2]),
-                    (v[i, 0], v[i, 1], v[i, 2]), (v[j, 0], v[j, 1], v[j, 2]),
-                    (w[i, 0], w[i, 1], w[i, 2]), (w[j, 0], w[j, 1], w[j, 2]),
-                    r[i], r[j], (T[p, 0], T[p, 1], T[p, 2]), youngs, poisson, mu_s,
-                    mu_d, dt)
-            if touching:
-                for q in range(3):
-                    load[p, q] = F1[q]
-                    load[p, 3 + q] = M1[q]
-                    load[p, 6 + q] = M2[q]
-                    T[p, q] = Tn[q]
-                live[p] = 1
-                cenergy[p] = e
-                if owner[i] == me:
-                    esum += e
-                    nt += 1
-            else:
-                if T[p, 0] != 0.0 or T[p, 1] != 0.0 or T[p, 2] != 0.0:
-                    for q in range(3):
-                        T[p, q] = 0.0
-                if live[p]:
-                    live[p] = 0
-                    cenergy[p] = 0.0
-    cpart[c, 0] = esum
-    cpart[c, 1] = nt
-
-
 @njit(cache=True, parallel=True)
 def contact_forces(x, v, w, r, cj, ptr, idx, side, T, youngs, poisson, mu_s, mu_d,
                    dt, load, live, cenergy, owner, me, cpart):
-    """Every pair that can touch (contact_chunk), threaded over the chunks of particles
-    (cpart: contact_chunks(n) rows). The pairs joined by an intact bond are not in the
-    CSR, so the loop never visits them (~90 % of the candidates of an intact specimen)."""
+    """Every pair that can touch, threaded over chunks of CONTACT_CHUNK particles: per
+    particle the entries of side 0 in its CSR (neighbours.fill_adjacency: the pairs with
+    no bond, or, without `delay`, a broken one), in ascending pair order. The pairs
+    joined by an intact bond are not in the CSR, so the loop never visits them (~90 % of
+    the candidates of an intact specimen).
+
+    A touching pair writes its row of loads (F1 on its first particle, -F1 on the second,
+    M1, M2) and is marked live; a pair that stops touching is cleared (its tangential
+    spring resets). cpart[c] (contact_chunks(n) rows) = (energy, touching count) of chunk
+    c over pairs whose first particle has owner `me`."""
     for c in prange(contact_chunks(len(ptr) - 1)):
-        contact_chunk(c, x, v, w, r, cj, ptr, idx, side, T, youngs, poisson, mu_s,
-                      mu_d, dt, load, live, cenergy, owner, me, cpart)
+        esum = 0.0
+        nt = 0
+        for ii in range(c * CONTACT_CHUNK, min(len(ptr) - 1, (c + 1) * CONTACT_CHUNK)):
+            i = np.uint64(ii)       # unsigned: no negative-index fix-up on each load
+            for s in range(ptr[i], ptr[i + np.uint64(1)]):
+                if side[s] != 0:
+                    continue
+                p = np.uint64(idx[s])
+                j = np.uint64(cj[p])
+                # frictional_contact's own distance test first, so that the pairs that do
+                # not touch (most of them) read only the two positions
+                d0 = x[i, 0] - x[j, 0]
+                d1 = x[i, 1] - x[j, 1]
+                d2 = x[i, 2] - x[j, 2]
+                d = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                touching = False
+                if d < r[i] + r[j] and d != 0.0:
+                    F1, M1, M2, Tn, e, touching = frictional_contact(
+                        (x[i, 0], x[i, 1], x[i, 2]), (x[j, 0], x[j, 1], x[j, 2]),
+                        (v[i, 0], v[i, 1], v[i, 2]), (v[j, 0], v[j, 1], v[j, 2]),
+                        (w[i, 0], w[i, 1], w[i, 2]), (w[j, 0], w[j, 1], w[j, 2]),
+                        r[i], r[j], (T[p, 0], T[p, 1], T[p, 2]), youngs, poisson, mu_s,
+                        mu_d, dt)
+                if touching:
+                    for q in range(3):
+                        load[p, q] = F1[q]
+                        load[p, 3 + q] = M1[q]
+                        load[p, 6 + q] = M2[q]
+                        T[p, q] = Tn[q]
+                    live[p] = 1
+                    cenergy[p] = e
+                    if owner[i] == me:
+                        esum += e
+                        nt += 1
+                else:
+                    if T[p, 0] != 0.0 or T[p, 1] != 0.0 or T[p, 2] != 0.0:
+                        for q in range(3):
+                            T[p, q] = 0.0
+                    if live[p]:
+                        live[p] = 0
+                        cenergy[p] = 0.0
+        cpart[c, 0] = esum
+        cpart[c, 1] = nt
