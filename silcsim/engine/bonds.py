@@ -468,18 +468,16 @@ def _lane_outputs(a, t, o, Y, G, iY, iG, iC, iCT):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy,
-                bbend, record, fields, owner, me, epart, mrow, direct, gather, Fp, Mp):
+                bbend, record, fields, owner, me, epart, mrow, direct, gather, Fp, Mp,
+                a, o, sc, mine):
     """Block blk of bond_forces: stage, evaluate the lanes, recompute the scalar lanes,
     then either store the rows (`direct` False) or add the loads to Fp, Mp in bond
     order at the ends whose particle does not `gather` its rows, and store the rows of
-    the bonds with an end that does (`direct`)."""
+    the bonds with an end that does (`direct`). a, o, sc, mine: the block's scratch
+    (_block_scratch), reused from block to block."""
     nb = len(ids)
     lo = blk * BOND_LANES
     m = min(nb, lo + BOND_LANES) - lo
-    a = np.empty((_N_IN, BOND_LANES))
-    o = np.empty((_N_OUT, BOND_LANES))
-    sc = np.empty(BOND_LANES, dtype=np.int64)
-    mine = np.empty(BOND_LANES, dtype=np.bool_)
     m0 = mat[ids[lo]]
     mixed = False
     for t in range(m):
@@ -578,6 +576,14 @@ def _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, 
                 bsum += o[O_BEND, t]
         epart[blk, 0] = esum
         epart[blk, 1] = bsum
+
+
+@njit(cache=True, inline="always")
+def _block_scratch():
+    """The staged inputs, the lane outputs, the scalar lanes and the owner flags of one
+    block: allocated once per part, not per block (four heap calls per 128 bonds)."""
+    return (np.empty((_N_IN, BOND_LANES)), np.empty((_N_OUT, BOND_LANES)),
+            np.empty(BOND_LANES, dtype=np.int64), np.empty(BOND_LANES, dtype=np.bool_))
 
 
 @njit(cache=True)
@@ -684,13 +690,15 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
     nparts = len(bounds) - 1
     if nparts > 0:
         for t in prange(nparts):
+            a, o, sc, mine = _block_scratch()
             for blk in range(bounds[t] // BOND_LANES,
                              (bounds[t + 1] + BOND_LANES - 1) // BOND_LANES):
                 _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
                             benergy, bbend, record, fields, owner, me, epart, mrow, True,
-                            gather, Fp, Mp)
+                            gather, Fp, Mp, a, o, sc, mine)
     else:
         for blk in prange(nblk):
+            a, o, sc, mine = _block_scratch()
             _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
                         benergy, bbend, record, fields, owner, me, epart, mrow, False,
-                        gather, Fp, Mp)
+                        gather, Fp, Mp, a, o, sc, mine)
