@@ -533,7 +533,7 @@ def test_vector_lanes_equal_the_scalar_bond_bit_for_bit():
         assert np.array_equal(load[k], np.r_[F, M1, M2]), k
         assert crit[k] == criterion_and_energies(fn, fs, mt, mb, *D[k], 1 / Y, 1 / G, 1 / C,
                                                  1 / CT)[0], k
-        lane = np.r_[x[bi[k]], x[bj[k]], q[bi[k]], q[bj[k]], D[k]].reshape(-1, 1)
+        lane = np.r_[x[bj[k]] - x[bi[k]], q[bi[k]], q[bj[k]], D[k]].reshape(-1, 1)  # staged rows
         in_lanes[k] = not _beam_lane(lane, 0, kr, ks, kb, kt, l0, lv1, lv2)[-1]
     assert ep[:, 0].sum() == pytest.approx(energy.sum(), rel=1e-12)
     assert ep[:, 2].sum() == np.sum(crit > 1.0) == np.sum(alive == BOND_FAILING) > 0

@@ -347,15 +347,11 @@ def _beam_lane(a, t, kr, ks, kb, kt, l0, lever1, lever2):
     function on its small-angle path (so bit-identical there). The last value is True
     where that path does not apply (large angles, a bond near -z): such bonds are
     recomputed by the scalar function."""
-    x10 = a[0, t]; x11 = a[1, t]; x12 = a[2, t]
-    x20 = a[3, t]; x21 = a[4, t]; x22 = a[5, t]
-    qw = a[6, t]; qx = a[7, t]; qy = a[8, t]; qz = a[9, t]
-    pw = a[10, t]; px = a[11, t]; py = a[12, t]; pz = a[13, t]
-    D0 = a[14, t]; D1 = a[15, t]; D2 = a[16, t]
+    dx0 = a[_A_DX, t]; dx1 = a[_A_DX + 1, t]; dx2 = a[_A_DX + 2, t]
+    qw = a[_A_Q1, t]; qx = a[_A_Q1 + 1, t]; qy = a[_A_Q1 + 2, t]; qz = a[_A_Q1 + 3, t]
+    pw = a[_A_Q2, t]; px = a[_A_Q2 + 1, t]; py = a[_A_Q2 + 2, t]; pz = a[_A_Q2 + 3, t]
+    D0 = a[_A_D, t]; D1 = a[_A_D + 1, t]; D2 = a[_A_D + 2, t]
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_matrix(qw, qx, qy, qz)
-    dx0 = x20 - x10
-    dx1 = x21 - x11
-    dx2 = x22 - x12
     r0 = r00 * dx0 + r10 * dx1 + r20 * dx2
     r1 = r01 * dx0 + r11 * dx1 + r21 * dx2
     r2 = r02 * dx0 + r12 * dx1 + r22 * dx2
@@ -443,8 +439,11 @@ def _beam_lane(a, t, kr, ks, kb, kt, l0, lever1, lever2):
 
 
 BOND_LANES = 128       # bonds staged per block: contiguous lanes for SIMD
-_N_IN = 25             # staged inputs per bond: x1, x2, q1, q2, D, r1, r2, material:
-_S_MAT = 19            # Y, G (the stiffnesses) and 1/Y, 1/G, 1/C, 1/CT from here
+# rows of the staged inputs: x2 - x1 (the lanes use the positions only through it: 3
+# stores and loads fewer per bond than both), q1, q2, D, r1, r2, then (blocks of
+# several materials) Y, G (the stiffnesses) and 1/Y, 1/G, 1/C, 1/CT
+_A_DX, _A_Q1, _A_Q2, _A_D, _A_R1, _A_R2, _S_MAT = 0, 3, 7, 11, 14, 15, 16
+_N_IN = _S_MAT + 6
 (O_F0, O_F1, O_F2, O_M10, O_M11, O_M12, O_M20, O_M21, O_M22, O_CRIT, O_E, O_BEND,
  O_SCALAR) = range(13)
 _N_OUT = 13
@@ -457,13 +456,14 @@ def _lane_outputs(a, t, o, Y, G, iY, iG, iC, iCT):
     # (the capacities are not needed here: criterion_and_energies takes the material's
     # reciprocals)
     kr, ks, kb, kt, _, _, _, _, l0, lever1, lever2 = \
-        beam_constants(a[14, t], a[15, t], a[16, t], a[17, t], a[18, t], Y, G, 1.0, 1.0)
+        beam_constants(a[_A_D, t], a[_A_D + 1, t], a[_A_D + 2, t], a[_A_R1, t],
+                       a[_A_R2, t], Y, G, 1.0, 1.0)
     (o[O_F0, t], o[O_F1, t], o[O_F2, t], o[O_M10, t], o[O_M11, t], o[O_M12, t],
      o[O_M20, t], o[O_M21, t], o[O_M22, t], fn, fs, mt, mb, scalar) = _beam_lane(
          a, t, kr, ks, kb, kt, l0, lever1, lever2)
     o[O_SCALAR, t] = 1.0 if scalar else 0.0
     o[O_CRIT, t], o[O_E, t], o[O_BEND, t] = criterion_and_energies(
-        fn, fs, mt, mb, a[14, t], a[15, t], a[16, t], iY, iG, iC, iCT)
+        fn, fs, mt, mb, a[_A_D, t], a[_A_D + 1, t], a[_A_D + 2, t], iY, iG, iC, iCT)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -486,14 +486,13 @@ def _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, 
         i = np.uint64(bi[b])
         j = np.uint64(bj[b])
         for k in range(3):
-            a[k, t] = x[i, k]
-            a[3 + k, t] = x[j, k]
-            a[14 + k, t] = bD[b, k]
+            a[_A_DX + k, t] = x[j, k] - x[i, k]
+            a[_A_D + k, t] = bD[b, k]
         for k in range(4):
-            a[6 + k, t] = q[i, k]
-            a[10 + k, t] = q[j, k]
-        a[17, t] = r[i]
-        a[18, t] = r[j]
+            a[_A_Q1 + k, t] = q[i, k]
+            a[_A_Q2 + k, t] = q[j, k]
+        a[_A_R1, t] = r[i]
+        a[_A_R2, t] = r[j]
         mixed |= mat[b] != m0
         mine[t] = owner[i] == me
     if mixed:
