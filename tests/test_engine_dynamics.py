@@ -480,9 +480,10 @@ def test_leaving_broken_bonds_out_of_the_kernels_changes_no_trajectory(monkeypat
 
 
 def test_skipping_the_removal_pass_after_steps_without_failures_changes_nothing():
-    """A step removes failed bonds only when the step before marked some (step_forces
-    counts them); a run of single steps, each of which scans every bond because its
-    run starts not knowing, removes the same bonds at the same steps: the same bits."""
+    """A step removes failed bonds only when the step before marked some, and only in the
+    blocks it marked them in (step_forces counts them per block); a run of single steps,
+    each of which scans every bond because its run starts not knowing, removes the same
+    bonds at the same steps: the same bits."""
     a = impact_system()
     a.run(600)
     b = impact_system()
@@ -495,6 +496,49 @@ def test_skipping_the_removal_pass_after_steps_without_failures_changes_nothing(
     for f in ("x", "v", "q", "w"):
         assert np.array_equal(getattr(a.particles, f), getattr(b.particles, f)), f
     assert np.array_equal(a.series().to_numpy(), b.series().to_numpy())
+
+
+def test_removal_in_the_marked_blocks_equals_the_pass_over_every_bond():
+    """remove_failed_in_blocks, given the per-block counts of failing bonds, removes what
+    remove_failed_bonds' scan of every bond removes, and reports from where the intact
+    list can have changed; blocks it is told hold none are not touched."""
+    from silcsim.engine.bonds import BOND_LANES
+    from silcsim.engine.state import BOND_FAILING, BOND_INTACT
+    from silcsim.engine.stepper import remove_failed_bonds, remove_failed_in_blocks
+
+    sim = impact_system()
+    B0 = sim.bonds
+    nb = len(B0.i)
+    assert nb > 3 * BOND_LANES
+    rng = np.random.default_rng(5)
+    ids = np.sort(rng.choice(nb, nb - 7, replace=False)).astype(np.int64)
+    alive = np.full(nb, BOND_INTACT, dtype=np.uint8)
+    marked = rng.choice(ids[BOND_LANES:], 25, replace=False)     # none in block 0
+    alive[marked] = BOND_FAILING
+    fails = np.zeros(len(ids) // BOND_LANES + 1, dtype=np.int64)
+    for b in marked:
+        fails[np.searchsorted(ids, b) // BOND_LANES] += 1
+    owner = (np.arange(len(sim.particles.r)) % 2).astype(np.int64)
+
+    def fresh():
+        return B0._replace(alive=alive.copy(), break_step=np.full(nb, -1, dtype=np.int64),
+                           load=np.ones_like(B0.load), crit=np.ones(nb), energy=np.ones(nb),
+                           bend=np.ones(nb))
+    a, b = fresh(), fresh()
+    m_a, t_a = remove_failed_bonds(7, a, ids, owner, 1)
+    m_b, t_b, first = remove_failed_in_blocks(7, b, ids, fails, owner, 1)
+    assert (m_a, t_a) == (m_b, t_b) and t_b == 25 and 0 < m_b < 25
+    assert first == (np.searchsorted(ids, marked.min()) // BOND_LANES) * BOND_LANES > 0
+    for f in ("alive", "break_step", "load", "crit", "energy", "bend"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    assert (b.break_step[marked] == 7).all() and not b.load[marked].any()
+    # a block said to hold none is not scanned (its failing bond stays marked)
+    c = fresh()
+    blk = np.searchsorted(ids, marked[0]) // BOND_LANES
+    told = fails.copy()
+    told[blk] = 0
+    remove_failed_in_blocks(7, c, ids, told, owner, 1)
+    assert c.alive[marked[0]] == BOND_FAILING
 
 
 @pytest.mark.parametrize("after_break", ["immediate", "rebuild"])

@@ -53,6 +53,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import SimulationError
+from .bonds import BOND_LANES
 from .neighbours import build_pairs
 from .simulation import SMALL_SYSTEM, Simulation
 from .state import (
@@ -608,6 +609,7 @@ class ParallelSimulation(Simulation):
         act = intact_bonds(self.bonds, self.lbonds)
         nbond = len(act)
         failing = -1        # bonds left failing by an earlier run: not known here
+        fails = np.zeros(nbond // BOND_LANES + 1, dtype=np.int64)
         for s in range(int(nsteps)):
             k = self.step
             t0 = clock()
@@ -616,7 +618,7 @@ class ParallelSimulation(Simulation):
             dyb, nbrk, nbond = step_start(k, self.bonds, self.contacts, self.walls,
                                           self.ball_state,
                                           self.prm, self.iprm, act, nbond, self.owner,
-                                          self.rank, failing)
+                                          self.rank, failing, fails)
             if self.istate[IS_REBUILD] or self.istate[IS_REFRESH]:
                 t1 = clock()
                 tm["compute"] += t1 - t0
@@ -633,7 +635,7 @@ class ParallelSimulation(Simulation):
                                         self.walls, self.ball_state, self.prm, self.iprm,
                                         self.owned, act[:nbond], self.owner, self.rank,
                                         nbrk, record, s == nsteps - 1, nthreads,
-                                        self._gather, self._plan, self._red_local)
+                                        self._gather, self._plan, self._red_local, fails)
             red = self._red_local[:nred]
             t1 = clock()
             reqs = self._ghost_start()

@@ -195,10 +195,11 @@ def _zero_bond(b, load, crit, benergy, bbend):
 
 
 @njit(cache=True)
-def _keep_intact(bond_ids, n, alive):
-    """Compact bond_ids[:n] in place, in order, to its intact bonds; returns their number."""
-    m = 0
-    for s in range(n):
+def _keep_intact(bond_ids, n, alive, first=0):
+    """Compact bond_ids[:n] in place, in order, to its intact bonds; returns their number.
+    bond_ids[:first] are known to be intact (they stay where they are)."""
+    m = first
+    for s in range(first, n):
         b = bond_ids[s]
         if alive[b]:
             bond_ids[m] = b
@@ -247,12 +248,40 @@ def remove_failed_bonds(k, B, bond_ids, owner, me):
 
 
 @njit(cache=True)
-def step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, me, failing):
+def remove_failed_in_blocks(k, B, bond_ids, fails, owner, me):
+    """remove_failed_bonds over the blocks of BOND_LANES bonds of `bond_ids` that the last
+    step's bond_forces counted failing bonds in (fails[block] > 0), serially: a few blocks
+    per step after fracture, where a pass over every bond in a parallel region of its own
+    cost more than the removals. Returns (owned, total) removed and the first position
+    of bond_ids that may have changed (len(bond_ids) if none)."""
+    nb = len(bond_ids)
+    m = 0
+    t = 0
+    first = nb
+    for blk in range(min(len(fails), (nb + BOND_LANES - 1) // BOND_LANES)):
+        if fails[blk] == 0:
+            continue
+        first = min(first, blk * BOND_LANES)
+        for s in range(blk * BOND_LANES, min(nb, (blk + 1) * BOND_LANES)):
+            b = bond_ids[s]
+            if B.alive[b] == BOND_FAILING:
+                B.alive[b] = BOND_BROKEN
+                B.break_step[b] = k
+                _zero_bond(b, B.load, B.crit, B.energy, B.bend)
+                t += 1
+                if owner[B.i[b]] == me:
+                    m += 1
+    return m, t, first
+
+
+@njit(cache=True)
+def step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, me, failing, fails):
     """Stage 1 of step k: the prescribed motions, then the bond removals; bond_ids[:nbond]
     are the intact bonds computed here (kept so, in order, in place), and the pairs of
     removed bonds join the contact CSR (unless contacts wait for the next rebuild).
     `failing`: how many of them the last step marked failing (step_forces; < 0: not
-    known, as at the start of a run), so that the removal pass runs only when needed.
+    known, as at the start of a run: every bond is scanned), and `fails` how many per
+    block of bond_ids[:nbond], so that the removal visits only those blocks.
     Returns (ball displacement, bonds removed whose first particle is owned, nbond)."""
     dt = prm[P_DT]
     dyb = 0.0
@@ -264,11 +293,14 @@ def step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, me, failing)
     for wi in range(2):
         if W.wall_v[wi] != 0.0:
             W.wall_d[wi] += kinematic_ball_step(k, prm[P_WALL_RAMP], W.wall_v[wi], dt)
-    nbrk, removed = 0, 0
-    if failing != 0:
+    nbrk, removed, first = 0, 0, 0
+    if failing < 0:
         nbrk, removed = remove_failed_bonds(k, B, bond_ids[:nbond], owner, me)
+    elif failing > 0:
+        nbrk, removed, first = remove_failed_in_blocks(k, B, bond_ids[:nbond], fails, owner,
+                                                       me)
     if removed > 0:
-        nbond = _keep_intact(bond_ids, nbond, B.alive)
+        nbond = _keep_intact(bond_ids, nbond, B.alive, first)
         if iprm[I_CONTACTS] != 0 and iprm[I_CONTACT_DELAY] == 0:
             fill_adjacency(C.i, C.j, C.bond, B.alive, False, C.ptr, C.idx, C.side)
     return dyb, nbrk, nbond
@@ -616,18 +648,18 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, dir
 
 @njit(cache=True)
 def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk, record,
-                fields, nparts, gather, plan, out):
-    """Stage 2: the loads of the bonds `bond_ids` and of the contact list, then the
-    particles `part_ids`. Fills the reduction block `out` (len(part_ids) + 1 rows at
-    least): out[0] the dense sums, out[1:nrows] the wall/ball rows in particle order.
-    Returns (nrows, how many bonds were marked failing: step_start removes them at the
-    next step). With `record` the bond and contact energies are summed too (over
-    the bonds and pairs whose first particle has owner `me`); with `fields` the bonds'
-    own criterion and energies are written (bond_forces). The bonds run in `nparts`
-    parts (the thread count), each adding its loads to the particles directly, but
-    for the particles with bonds in several parts (`gather`, per particle), which add
-    up the rows; nparts 0: every particle adds up the rows. `plan` = (parts, cuts) that
-    `gather` was made for (at least nparts + 1 long to be kept; -1: none yet)."""
+                fields, nparts, gather, plan, out, fails):
+    """Stage 2: the loads of the bonds `bond_ids` and of the contact list, then the particles
+    `part_ids`. Fills the reduction block `out` (len(part_ids) + 1 rows at least): out[0]
+    the dense sums, out[1:nrows] the wall/ball rows in particle order. Returns (nrows, how
+    many bonds were marked failing: step_start removes them at the next step; -1 if `fails`,
+    where their number per block goes, is too short). With `record` the bond and contact
+    energies are summed too (over the bonds and pairs whose first particle has owner `me`);
+    with `fields` the bonds' own criterion and energies are written (bond_forces). The bonds
+    run in `nparts` parts (the thread count), each adding its loads to the particles
+    directly, but for the particles with bonds in several parts (`gather`, per particle),
+    which add up the rows; nparts 0: every particle adds up the rows. `plan` = (parts, cuts)
+    that `gather` was made for (at least nparts + 1 long to be kept; -1: none yet)."""
     nbid = len(bond_ids)
     epart = np.zeros((max(1, (nbid + BOND_LANES - 1) // BOND_LANES), 3))
     bounds = plan_parts(bond_ids, nparts, B.ptr, B.idx, gather, plan)
@@ -673,7 +705,13 @@ def step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids, owner, me, nbrk
         for t in range(len(cpart)):
             out[0, H_CONT_E] += cpart[t, 0]
             out[0, H_TOUCH] += cpart[t, 1]
-    return row, int(epart[:, 2].sum())
+    if len(fails) < len(epart):
+        return row, -1
+    nfail = 0
+    for t in range(len(epart)):
+        fails[t] = int(epart[t, 2])
+        nfail += fails[t]
+    return row, nfail
 
 
 # --- stage 3 -----------------------------------------------------------------------------
@@ -766,10 +804,11 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
     blk = red[0, 1:]
     nbond = len(bond_ids)
     failing = -1        # bonds left failing by an earlier run: not known here
+    fails = np.zeros(nbond // BOND_LANES + 1, dtype=np.int64)
     for s in range(nsteps):
         k = step0 + s
         dyb, nbrk, nbond = step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, 0,
-                                      failing)
+                                      failing, fails)
         if istate[IS_REBUILD] or istate[IS_REFRESH]:
             full = istate[IS_NREBUILD] == 0 or iprm[I_FULL_SEARCH] != 0
             rebuild = list_event(k, istate, C, P.x, part_ids)
@@ -784,7 +823,7 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
         record = k % rec_every == 0
         nrows, failing = step_forces(P, B, C, W, ball, prm, iprm, part_ids, bond_ids[:nbond],
                                      owner, 0, nbrk, record, s == nsteps - 1, nparts, gather,
-                                     plan, blk)
+                                     plan, blk, fails)
         red[0, 0, 0] = nrows
         status, nrec = step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every,
                                 dyb, nb)
