@@ -12,7 +12,10 @@ from numba import njit, prange
 
 
 @njit(cache=True)
-def _cell_grid(x, cell):
+def _cell_grid(x, cell, lo_cell):
+    """Cells of edge `cell` (enlarged if there would be too many) over the box of x, the
+    cell of each particle, CSR of the cells' particles (ascending i in each); lo_cell
+    gets the grid's origin and its cell edge."""
     n = x.shape[0]
     lo = np.empty(3)
     hi = np.empty(3)
@@ -39,6 +42,7 @@ def _cell_grid(x, cell):
         cz = int((x[i, 2] - lo[2]) / cell)
         cid[i] = (cx * ny + cy) * nz + cz
     ncell = nx * ny * nz
+    lo_cell[0], lo_cell[1], lo_cell[2], lo_cell[3] = lo[0], lo[1], lo[2], cell
     start = np.zeros(ncell + 1, dtype=np.int64)
     for i in range(n):
         start[cid[i] + 1] += 1
@@ -65,33 +69,55 @@ _PAIRS_PER_PARTICLE = 8  # first guess of a chunk's buffer (pairs per particle; 
 #                          dense packing); a chunk that overflows makes the search rerun
 
 
+# relative margin on a particle's reach in _cell_pairs, far above the round-off of the
+# cell indices
+_REACH_MARGIN = 1.0 + 1e-9
+
+
 @njit(cache=True, inline="always")
-def _cell_pairs(c, x0s, x1s, x2s, rs, ids, skin, start, nx, ny, nz, ci, cj, base, cap, cnt):
+def _cell_span(v, reach, lo, cell, c, n):
+    """The cells (first, last) along one axis that a particle at v in cell c can have a
+    neighbour in within `reach`, inside the stencil c-2..c+2: int((v -+ reach - lo) /
+    cell) is monotone in v, so a particle outside them is farther than reach."""
+    a = int((v - reach - lo) / cell)
+    b = int((v + reach - lo) / cell)
+    return max(c - 2, a, 0), min(c + 2, b, n - 1)
+
+
+@njit(cache=True, inline="always")
+def _cell_pairs(c, x0s, x1s, x2s, rs, ids, skin, start, nx, ny, nz, lo_cell, rmax, ci, cj,
+                base, cap, cnt):
     """Candidate pairs with a particle in cell c and the other later in c's own row or in
     a half-shell row, over the cell-sorted copies (x0s, x1s, x2s, rs): written from
     ci/cj[base + cnt] as (lower id, higher id) while fewer than `cap` have been written;
-    returns the running count (also past cap, so that an overflow can be sized)."""
+    returns the running count (also past cap, so that an overflow can be sized). Each
+    particle scans only the rows and the cells of a row within its own reach r_p + rmax +
+    skin (a small sphere among large ones reaches ~1/3 of the stencil's 5 x 5 x 5)."""
     cz = c % nz
     cy = (c // nz) % ny
     cx = c // (ny * nz)
-    for k in range(-1, len(_HALF_ROWS)):
-        if k < 0:
-            first = start[c]
-            hi = start[min(c + 3, c + nz - cz)]
-        else:
-            ax = cx + _HALF_ROWS[k, 0]
-            ay = cy + _HALF_ROWS[k, 1]
-            if ax < 0 or ax >= nx or ay < 0 or ay >= ny:
-                continue
-            row = (ax * ny + ay) * nz
-            first = start[row + max(cz - 2, 0)]
-            hi = start[row + min(cz + 3, nz)]
-        for p in range(start[c], start[c + 1]):
-            x0 = x0s[p]
-            x1 = x1s[p]
-            x2 = x2s[p]
-            rp = rs[p]
-            lo = p + 1 if k < 0 else first
+    lo0, lo1, lo2, cell = lo_cell[0], lo_cell[1], lo_cell[2], lo_cell[3]
+    for p in range(start[c], start[c + 1]):
+        x0 = x0s[p]
+        x1 = x1s[p]
+        x2 = x2s[p]
+        rp = rs[p]
+        reach = ((rp + rmax) + skin) * _REACH_MARGIN
+        ax0, ax1 = _cell_span(x0, reach, lo0, cell, cx, nx)
+        ay0, ay1 = _cell_span(x1, reach, lo1, cell, cy, ny)
+        az0, az1 = _cell_span(x2, reach, lo2, cell, cz, nz)
+        for k in range(-1, len(_HALF_ROWS)):
+            if k < 0:
+                lo = p + 1
+                hi = start[c - cz + az1 + 1]
+            else:
+                ax = cx + _HALF_ROWS[k, 0]
+                ay = cy + _HALF_ROWS[k, 1]
+                if ax < ax0 or ax > ax1 or ay < ay0 or ay > ay1:
+                    continue
+                row = (ax * ny + ay) * nz
+                lo = start[row + az0]
+                hi = start[row + az1 + 1]
             for q in range(lo, hi):
                 d0 = x0 - x0s[q]
                 d1 = x1 - x1s[q]
@@ -108,7 +134,8 @@ def _cell_pairs(c, x0s, x1s, x2s, rs, ids, skin, start, nx, ny, nz, ci, cj, base
 
 
 @njit(cache=True, parallel=True)
-def _search(x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, per_particle, ti, tj, cnt):
+def _search(x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, lo_cell, rmax, per_particle,
+            ti, tj, cnt):
     """One pass of the cell search: chunk g of _CELL_CHUNK cells writes its pairs from
     per_particle * (its first particle's sorted position), at most per_particle per
     particle of the chunk; cnt[g] is its count (> its capacity: it overflowed)."""
@@ -120,8 +147,8 @@ def _search(x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, per_particle, ti,
         cap = per_particle * (start[c1] - start[c0])
         m = 0
         for c in range(c0, c1):
-            m = _cell_pairs(c, x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, ti, tj,
-                            base, cap, m)
+            m = _cell_pairs(c, x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, lo_cell,
+                            rmax, ti, tj, base, cap, m)
         cnt[g] = m
 
 
@@ -132,7 +159,8 @@ def build_pairs(x, r, skin, rmax):
     coordinates (structure of arrays) in one pass, then a counting sort by i (and j
     within each i)."""
     n = x.shape[0]
-    cid, start, order, nx, ny, nz = _cell_grid(x, 0.5 * (2.0 * rmax + skin))
+    lo_cell = np.empty(4)
+    cid, start, order, nx, ny, nz = _cell_grid(x, 0.5 * (2.0 * rmax + skin), lo_cell)
     ncell = len(start) - 1
     x0s = np.empty(n)
     x1s = np.empty(n)
@@ -147,10 +175,12 @@ def build_pairs(x, r, skin, rmax):
     nchunk = max(1, (ncell + _CELL_CHUNK - 1) // _CELL_CHUNK)
     cnt = np.zeros(nchunk, dtype=np.int64)
     per = _PAIRS_PER_PARTICLE
+    rmax = max(rmax, rs.max()) if n > 0 else rmax    # the reach bounds every radius
     while True:
         ti = np.empty(per * n, dtype=np.int64)
         tj = np.empty(per * n, dtype=np.int64)
-        _search(x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, per, ti, tj, cnt)
+        _search(x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, lo_cell, rmax, per, ti,
+                tj, cnt)
         need = per
         for g in range(nchunk):
             c0 = g * _CELL_CHUNK
@@ -198,7 +228,9 @@ def pairs_of_moved(xb, r, skin, rmax, moved, F):
     (cells of half the largest cutoff, as build_pairs), each of F scanning its 5x5 rows of 5
     cells."""
     n = len(r)
-    cid, start, order, nx, ny, nz = _cell_grid(xb, 0.5 * (2.0 * rmax + skin))
+    lo_cell = np.empty(4)
+    cid, start, order, nx, ny, nz = _cell_grid(xb, 0.5 * (2.0 * rmax + skin), lo_cell)
+    rmax = max(rmax, r.max()) if n > 0 else rmax
     out_a = np.empty(0, dtype=np.int64)
     out_b = np.empty(0, dtype=np.int64)
     cnt = 0
@@ -213,10 +245,14 @@ def pairs_of_moved(xb, r, skin, rmax, moved, F):
             cz = c % nz
             cy = (c // nz) % ny
             cx = c // (ny * nz)
-            for ax in range(max(cx - 2, 0), min(cx + 3, nx)):
-                for ay in range(max(cy - 2, 0), min(cy + 3, ny)):
+            reach = ((r[f] + rmax) + skin) * _REACH_MARGIN
+            ax0, ax1 = _cell_span(xb[f, 0], reach, lo_cell[0], lo_cell[3], cx, nx)
+            ay0, ay1 = _cell_span(xb[f, 1], reach, lo_cell[1], lo_cell[3], cy, ny)
+            az0, az1 = _cell_span(xb[f, 2], reach, lo_cell[2], lo_cell[3], cz, nz)
+            for ax in range(ax0, ax1 + 1):
+                for ay in range(ay0, ay1 + 1):
                     row = (ax * ny + ay) * nz
-                    for q in range(start[row + max(cz - 2, 0)], start[row + min(cz + 3, nz)]):
+                    for q in range(start[row + az0], start[row + az1 + 1]):
                         g = order[q]
                         if g == f or (moved[g] and g < f):
                             continue       # itself, or a pair found from g's side
