@@ -53,7 +53,6 @@ import numpy as np
 from numba import njit
 
 from ..errors import SimulationError
-from .bonds import BOND_LANES
 from .neighbours import build_pairs
 from .simulation import SMALL_SYSTEM, Simulation
 from .state import (
@@ -77,6 +76,7 @@ from .stepper import (
     list_event,
     new_contacts,
     pick_rod_bonded,
+    removal_unknown,
     step_end,
     step_forces,
     step_start,
@@ -608,8 +608,7 @@ class ParallelSimulation(Simulation):
         # the local bonds the steps compute: the intact ones, compacted as bonds break
         act = intact_bonds(self.bonds, self.lbonds)
         nbond = len(act)
-        failing = -1        # bonds left failing by an earlier run: not known here
-        fails = np.zeros(nbond // BOND_LANES + 1, dtype=np.int64)
+        failing, fails = removal_unknown(nbond)
         for s in range(int(nsteps)):
             k = self.step
             t0 = clock()

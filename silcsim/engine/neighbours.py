@@ -85,6 +85,17 @@ def _cell_span(v, reach, lo, cell, c, n):
 
 
 @njit(cache=True, inline="always")
+def _reach_cells(x0, x1, x2, rp, rmax, skin, lo_cell, cx, cy, cz, nx, ny, nz):
+    """The cells (first, last per axis) that a particle of radius rp at (x0, x1, x2) in
+    cell (cx, cy, cz) can have a candidate in: within its reach rp + rmax + skin."""
+    reach = ((rp + rmax) + skin) * _REACH_MARGIN
+    ax0, ax1 = _cell_span(x0, reach, lo_cell[0], lo_cell[3], cx, nx)
+    ay0, ay1 = _cell_span(x1, reach, lo_cell[1], lo_cell[3], cy, ny)
+    az0, az1 = _cell_span(x2, reach, lo_cell[2], lo_cell[3], cz, nz)
+    return ax0, ax1, ay0, ay1, az0, az1
+
+
+@njit(cache=True, inline="always")
 def _cell_pairs(c, x0s, x1s, x2s, rs, ids, skin, start, nx, ny, nz, lo_cell, rmax, ci, cj,
                 base, cap, cnt):
     """Candidate pairs with a particle in cell c and the other later in c's own row or in
@@ -96,16 +107,13 @@ def _cell_pairs(c, x0s, x1s, x2s, rs, ids, skin, start, nx, ny, nz, lo_cell, rma
     cz = c % nz
     cy = (c // nz) % ny
     cx = c // (ny * nz)
-    lo0, lo1, lo2, cell = lo_cell[0], lo_cell[1], lo_cell[2], lo_cell[3]
     for p in range(start[c], start[c + 1]):
         x0 = x0s[p]
         x1 = x1s[p]
         x2 = x2s[p]
         rp = rs[p]
-        reach = ((rp + rmax) + skin) * _REACH_MARGIN
-        ax0, ax1 = _cell_span(x0, reach, lo0, cell, cx, nx)
-        ay0, ay1 = _cell_span(x1, reach, lo1, cell, cy, ny)
-        az0, az1 = _cell_span(x2, reach, lo2, cell, cz, nz)
+        ax0, ax1, ay0, ay1, az0, az1 = _reach_cells(x0, x1, x2, rp, rmax, skin, lo_cell,
+                                                    cx, cy, cz, nx, ny, nz)
         for k in range(-1, len(_HALF_ROWS)):
             if k < 0:
                 lo = p + 1
@@ -245,10 +253,9 @@ def pairs_of_moved(xb, r, skin, rmax, moved, F):
             cz = c % nz
             cy = (c // nz) % ny
             cx = c // (ny * nz)
-            reach = ((r[f] + rmax) + skin) * _REACH_MARGIN
-            ax0, ax1 = _cell_span(xb[f, 0], reach, lo_cell[0], lo_cell[3], cx, nx)
-            ay0, ay1 = _cell_span(xb[f, 1], reach, lo_cell[1], lo_cell[3], cy, ny)
-            az0, az1 = _cell_span(xb[f, 2], reach, lo_cell[2], lo_cell[3], cz, nz)
+            ax0, ax1, ay0, ay1, az0, az1 = _reach_cells(xb[f, 0], xb[f, 1], xb[f, 2], r[f],
+                                                        rmax, skin, lo_cell, cx, cy, cz,
+                                                        nx, ny, nz)
             for ax in range(ax0, ax1 + 1):
                 for ay in range(ay0, ay1 + 1):
                     row = (ax * ny + ay) * nz

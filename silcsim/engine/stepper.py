@@ -275,6 +275,14 @@ def remove_failed_in_blocks(k, B, bond_ids, fails, owner, me):
 
 
 @njit(cache=True)
+def removal_unknown(nbond):
+    """(failing, fails) for step_start at a run's first step: the bonds left failing by
+    an earlier run are not known (-1: every bond is scanned), and room for the per-block
+    counts of nbond bonds that step_forces writes for the next step."""
+    return -1, np.zeros(nbond // BOND_LANES + 1, dtype=np.int64)
+
+
+@njit(cache=True)
 def step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, me, failing, fails):
     """Stage 1 of step k: the prescribed motions, then the bond removals; bond_ids[:nbond]
     are the intact bonds computed here (kept so, in order, in place), and the pairs of
@@ -803,8 +811,7 @@ def advance(P, B, C, W, ball, prm, iprm, istate, step0, nsteps, rec, rec_every, 
     nb = len(B.i)
     blk = red[0, 1:]
     nbond = len(bond_ids)
-    failing = -1        # bonds left failing by an earlier run: not known here
-    fails = np.zeros(nbond // BOND_LANES + 1, dtype=np.int64)
+    failing, fails = removal_unknown(nbond)
     for s in range(nsteps):
         k = step0 + s
         dyb, nbrk, nbond = step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, 0,
