@@ -17,11 +17,10 @@ cores), every step from the ball's release, as the thesis's scripts do. silcsim 
 the ball's free flight, which is part of the ratio (reported separately).
 ESyS-Particle: apt-get install -y esys-particle.
 
-silcsim's OpenMP threads wait PASSIVE unless OMP_WAIT_POLICY is set (silcsim/__init__.py);
-on a machine given to the run, `OMP_WAIT_POLICY=ACTIVE python benchmarks/bench_silc.py
-...` lets them spin between the step's parallel regions, as ESyS's MPI processes poll
-(docs/performance.md: what it gains, what it costs when cores are shared). The JSON
-says which policy ran.
+silcsim's OpenMP workers spin briefly between a step's parallel regions, then sleep
+(GOMP_SPINCOUNT 2000, silcsim/__init__.py, unless OMP_WAIT_POLICY or GOMP_SPINCOUNT is
+set). Not OMP_WAIT_POLICY=ACTIVE here: its workers go on spinning for minutes after
+silcsim's run, beside the ESyS run that follows. The JSON says which policy ran.
 """
 from __future__ import annotations
 
@@ -172,7 +171,8 @@ def main(argv=None):
                silcsim_peak_rod_force_N=float(row["raw_peak_force_N"]),
                broken_bonds_end_pct=float(row["broken_bonds_end_pct"]),
                free_flight_share=1.0 - integrated / steps,
-               omp_wait_policy=os.environ.get("OMP_WAIT_POLICY"))
+               omp_wait_policy=os.environ.get("OMP_WAIT_POLICY"),
+               gomp_spincount=os.environ.get("GOMP_SPINCOUNT"))
     if a.esys:
         ewall = statistics.median(e[0] for e in esys_runs)
         einner = statistics.median(e[1] for e in esys_runs)

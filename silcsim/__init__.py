@@ -25,10 +25,14 @@ def _numba_cache_dir() -> str:
 
 
 _os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
-# OpenMP threads that spin while waiting collapse when a core is shared: two 2-thread
-# runs on 2 cores took 4x as long with ACTIVE as with PASSIVE (and 14x with a spin of
-# 1e5). On an idle machine short spins gained nothing measurable (docs/performance.md).
-# Set OMP_WAIT_POLICY=ACTIVE for dedicated nodes.
+# How the OpenMP workers wait between a step's parallel regions (docs/performance.md):
+# a short spin (GOMP_SPINCOUNT 2000, tens of us), then sleep. Sleeping at once (PASSIVE)
+# made the whole 5k test 1.05-1.27x slower on a 2-core VM (each wake-up ~15 us, three
+# regions a step); spinning long collapses when cores are shared (two 2-thread runs on
+# 2 cores: 4x as long with ACTIVE, 3.7x with a 20000 spin, 1.15x with 2000). Either
+# variable set by the user wins.
+if "OMP_WAIT_POLICY" not in _os.environ and "GOMP_SPINCOUNT" not in _os.environ:
+    _os.environ["GOMP_SPINCOUNT"] = "2000"
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 try:  # numba may already be imported by the caller
     import numba as _numba
