@@ -11,4 +11,4 @@ zip:
   ball.drop_height: [63.33 mm, 100 mm, 125.11 mm]
 repeats: 20
 output: results/barbosa-horizontal-cylinders-thesis
-slurm: {time: "2-00:00:00", cpus_per_task: 4, mem: 8G, max_parallel: 100}
+slurm: {time: auto, cpus_per_task: 4, mem: 8G, max_parallel: 100}

@@ -12,4 +12,4 @@ zip:
   ball.drop_height: [25.07 mm, 63.33 mm, 100 mm, 125.11 mm]
 repeats: 20
 output: results/barbosa-vertical-cylinders-thesis
-slurm: {time: "2-00:00:00", cpus_per_task: 4, mem: 8G, max_parallel: 100}
+slurm: {time: auto, cpus_per_task: 4, mem: 8G, max_parallel: 100}

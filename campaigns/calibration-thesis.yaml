@@ -26,4 +26,4 @@ grid:
     material.tan_angle: [0.1, 0.6, 1.1, 1.6, 2.1]
 repeats: 1
 output: results/calibration-thesis
-slurm: {time: "3-00:00:00", cpus_per_task: 4, mem: 8G, max_parallel: 120}
+slurm: {time: auto, cpus_per_task: 4, mem: 8G, max_parallel: 120}

@@ -8,4 +8,4 @@ grid:
   specimen.cracks.count: [0, 30, 90, 180, 300]
 repeats: 30
 output: results/cracks-thesis
-slurm: {time: "2-00:00:00", cpus_per_task: 4, mem: 8G, max_parallel: 100}
+slurm: {time: auto, cpus_per_task: 4, mem: 8G, max_parallel: 100}

@@ -18,4 +18,4 @@ grid:
   material.cohesion: [10 MPa, 20 MPa, 30 MPa, 40 MPa, 50 MPa, 60 MPa, 70 MPa]
 repeats: 20
 output: results/force-calibration-thesis
-slurm: {time: "2-00:00:00", cpus_per_task: 4, mem: 8G, max_parallel: 100}
+slurm: {time: auto, cpus_per_task: 4, mem: 8G, max_parallel: 100}

@@ -10,4 +10,4 @@ grid:
   specimen.phases.grade: [0.0, 0.1, 0.25, 0.5, 0.75, 1.0]
 repeats: 30
 output: results/grades-thesis
-slurm: {time: "2-00:00:00", cpus_per_task: 4, mem: 8G, max_parallel: 100}
+slurm: {time: auto, cpus_per_task: 4, mem: 8G, max_parallel: 100}

@@ -16,4 +16,4 @@ grid:
   specimen.resolution: [0.128, 0.112, 0.096, 0.080, 0.064, 0.048, 0.032, 0.016]
 repeats: 30
 output: results/resolution-thesis
-slurm: {time: "3-00:00:00", cpus_per_task: 4, mem: 16G, max_parallel: 100}
+slurm: {time: auto, cpus_per_task: 4, mem: 16G, max_parallel: 100}

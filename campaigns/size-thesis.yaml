@@ -12,4 +12,4 @@ grid:
   specimen.size: [2 mm, 4 mm, 6 mm, 8 mm, 10 mm]
 repeats: 30
 output: results/size-thesis
-slurm: {time: "2-00:00:00", cpus_per_task: 4, mem: 8G, max_parallel: 100}
+slurm: {time: auto, cpus_per_task: 4, mem: 8G, max_parallel: 100}

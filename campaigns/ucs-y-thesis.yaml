@@ -15,4 +15,4 @@ grid:
   material.cohesion: [25 MPa, 75 MPa, 125 MPa, 175 MPa, 225 MPa, 275 MPa, 325 MPa]
 repeats: 10
 output: results/ucs-y-thesis
-slurm: {time: "2-00:00:00", cpus_per_task: 4, mem: 16G, max_parallel: 100}
+slurm: {time: auto, cpus_per_task: 4, mem: 16G, max_parallel: 100}

@@ -154,7 +154,8 @@ def test_expand_cli_prints_and_writes_manifest(tmp_path):
     res = cli("expand", p)
     assert res.exit_code == 0, res.output
     lines = res.output.strip().splitlines()
-    assert "4 jobs (2 points x 2 repeats)" in lines[0] and len(lines) == 5
+    assert "4 jobs (2 points x 2 repeats)" in lines[0] and len(lines) == 6
+    assert lines[1].startswith("estimated cost: ") and "core-h in total" in lines[1]
     out = tmp_path / "m.parquet"
     res = cli("expand", p, "--out", out)
     assert res.exit_code == 0, res.output

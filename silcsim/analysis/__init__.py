@@ -20,6 +20,8 @@ from .fragments import (
     sieve_distribution,
 )
 from .signals import (
+    breaking_rate,
+    collapse_index,
     deformation,
     elastic_window,
     first_contact_index,
@@ -27,6 +29,7 @@ from .signals import (
     fracture_energy_integral,
     fracture_energy_triangle,
     fracture_force,
+    fracture_over,
     load_collapsed,
     lognormal_cdf,
     lowpass,
@@ -41,7 +44,7 @@ __all__ = [
     "THESIS_SIEVES_MM", "broken_bond_radii", "equivalent_diameter", "fragment_labels",
     "fragment_summary", "fragments", "largest_fragment_fraction", "major_fragments",
     "new_fracture_surface_area", "sieve_distribution",
-    "deformation", "first_contact_index", "fit_lognormal", "fracture_energy_integral",
+    "breaking_rate", "collapse_index", "fracture_over", "deformation", "first_contact_index", "fit_lognormal", "fracture_energy_integral",
     "fracture_energy_triangle", "fracture_force", "elastic_window", "load_collapsed",
     "lognormal_cdf", "lowpass",
     "sample_interval", "silc_measures", "stiffness",

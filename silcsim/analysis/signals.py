@@ -33,6 +33,9 @@ __all__ = [
     "fracture_energy_triangle",
     "fracture_energy_integral",
     "silc_measures",
+    "collapse_index",
+    "breaking_rate",
+    "fracture_over",
     "fit_lognormal",
     "lognormal_cdf",
     "sample_interval",
@@ -156,12 +159,71 @@ def load_collapsed(force_filtered, fraction: float) -> bool:
     """The specimen has fractured: after its peak the (filtered) force has fallen below
     ``fraction`` x peak. A force still rising, or held near its peak, at the end of the
     record has not collapsed: its maximum is not a fracture force."""
+    return collapse_index(force_filtered, fraction) >= 0
+
+
+def collapse_index(force_filtered, fraction: float) -> int:
+    """First sample after the (filtered) peak where the force is below ``fraction`` x peak
+    (-1: it has not collapsed)."""
     y = np.asarray(force_filtered, dtype=np.float64).ravel()
     i = _argmax_finite(y)
     if i < 0 or not y[i] > 0:
-        return False
-    after = y[i:]
-    return bool(np.any(after[np.isfinite(after)] < fraction * y[i]))
+        return -1
+    below = np.flatnonzero(y[i:] < fraction * y[i])   # NaN compares False
+    return int(i + below[0]) if below.size else -1
+
+
+def breaking_rate(t_ms, broken, window_ms: float) -> np.ndarray:
+    """Bonds broken in the window of width ``window_ms`` that ends at each sample (a count
+    per window; windows that would start before the first sample start there)."""
+    t = np.asarray(t_ms, dtype=np.float64).ravel()
+    b = np.asarray(broken, dtype=np.float64).ravel()
+    # the sample a window's width back (to round-off of the clock: t - W lands on it)
+    k = np.searchsorted(t, t - float(window_ms) * (1.0 - 1e-9), side="right") - 1
+    return b - b[np.clip(k, 0, None)]
+
+
+def fracture_over(t_ms, force_filtered, broken, *, window_ms: float, force_fraction: float,
+                  rate_fraction: float) -> dict:
+    """The stop rule of a breakage test, decided on its records alone (``run.stop:
+    adaptive``). The fracture is over when
+
+    1. the filtered load has collapsed: after its peak it fell below ``force_fraction`` x
+       peak (``collapse_index``), and
+    2. over the whole last ``window_ms`` (after the collapse) the load stayed below that
+       fraction of its peak and the damage no longer grew at the rate of the fracture:
+       the bonds broken per window (``breaking_rate``) stayed at or below
+       ``rate_fraction`` of the most broken in any window so far.
+
+    Both are ratios of a run to itself, so the decision does not depend on the number of
+    spheres or bonds: a fine packing under an advancing ball always breaks a few bonds
+    somewhere, but at a rate far below that of its fracture. Holding both for a window
+    keeps a lull between two bursts of crushing (the ball loading the fragments again)
+    from ending the run. Returns
+    ``over`` and the figures behind the decision (times in the records' clock, rates as
+    counts per window).
+    """
+    t = np.asarray(t_ms, dtype=np.float64).ravel()
+    b = np.asarray(broken, dtype=np.float64).ravel()
+    out = dict(over=False, collapse_time_ms=NAN, breaking_rate_peak=NAN,
+               breaking_rate_now=NAN)
+    if t.size < 2 or b.size != t.size or not b[-1] > b[0]:
+        return out
+    rate = breaking_rate(t, b, window_ms)
+    peak = float(rate.max())
+    out["breaking_rate_peak"] = peak
+    out["breaking_rate_now"] = float(rate[-1])
+    ic = collapse_index(force_filtered, force_fraction)
+    if ic < 0:
+        return out
+    out["collapse_time_ms"] = float(t[ic])
+    y = np.asarray(force_filtered, dtype=np.float64).ravel()
+    k = max(int(np.searchsorted(t, t[-1] - float(window_ms), side="left")), ic)
+    low = y[k:]
+    out["over"] = bool(t[-1] - t[ic] >= window_ms
+                       and rate[k:].max() <= rate_fraction * peak
+                       and np.all(low[np.isfinite(low)] < force_fraction * np.nanmax(y)))
+    return out
 
 
 # --------------------------------------------------------------------------- contact

@@ -56,7 +56,7 @@ CAMPAIGN_KEYS: dict[str, str] = {
 #: keys of the `slurm:` block: (type, description)
 SLURM_KEYS: dict[str, tuple[str, str]] = {
     "partition": ("str", "partition (queue) name"),
-    "time": ("time", "time limit per job: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS"),
+    "time": ("time", "time limit per job: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS, or auto (from the estimated cost of the largest job, campaign.cost)"),
     "cpus_per_task": ("int", "CPUs per job (per MPI rank); the job's threads"),
     "mem": ("mem", "memory per node, e.g. 4G or 8000M"),
     "max_parallel": ("int", "at most this many array tasks run at once (%N)"),
@@ -445,6 +445,8 @@ def check_slurm_value(key: str, v, pre: str = "slurm."):
     s = str(v).strip()
     if not s or "\n" in s:
         raise ConfigError(f"{pre}{key}: expected one line of text, got {v!r}")
+    if kind == "time" and s == "auto":
+        return s
     if kind == "time" and not _TIME.match(s):
         raise ConfigError(f"{pre}{key}: {s!r} is not a SLURM time limit; use MM, MM:SS, "
                           f"HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS, e.g. '04:00:00'")

@@ -10,6 +10,7 @@ Arrays larger than slurm.array_limit (the cluster's MaxArraySize - 1) are split.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shlex
@@ -72,15 +73,36 @@ def _no_space(path: Path, what: str) -> str:
     return s
 
 
-def slurm_settings(camp: Campaign, flags: dict | None = None) -> dict:
-    """The campaign's slurm block with the CLI flags laid over it (validated)."""
+def slurm_settings(camp: Campaign, flags: dict | None = None, jobs=None) -> dict:
+    """The campaign's slurm block with the CLI flags laid over it (validated); a time of
+    `auto` becomes the limit derived from the jobs' estimated cost (auto_time_limit)."""
     s = dict(camp.slurm)
     for k, v in (flags or {}).items():
         if v is not None:
             if k not in SLURM_KEYS:
                 raise ConfigError(f"submit: unknown slurm setting {k}")
             s[k] = check_slurm_value(k, v, "--")
+    if s.get("time") == "auto":
+        s["time"] = auto_time_limit(jobs or [], int(s.get("cpus_per_task") or 1))
     return s
+
+
+AUTO_TIME_MARGIN = 3.0     # the estimate is good to ~1.5x; slow nodes, busy file systems
+AUTO_TIME_MIN_S = 900
+
+
+def auto_time_limit(jobs, cpus: int) -> str:
+    """`slurm.time: auto`: AUTO_TIME_MARGIN x the largest job's estimated core-hours
+    (campaign.cost) over its cores (threads scale at ~0.8 per core), at least 15 min,
+    rounded up to 15 min, as D-HH:MM:SS."""
+    from .cost import campaign_cost
+
+    cost = campaign_cost(jobs)
+    efficiency = 1.0 if cpus <= 1 else 0.8
+    sec = AUTO_TIME_MARGIN * cost["core_hours_max"] * 3600.0 / (cpus * efficiency)
+    sec = int(math.ceil(max(sec, AUTO_TIME_MIN_S) / 900.0) * 900)
+    d, rest = divmod(sec, 86400)
+    return f"{d}-{rest // 3600:02d}:{rest % 3600 // 60:02d}:00"
 
 
 def default_command() -> str:
@@ -199,7 +221,10 @@ def submit_campaign(camp: Campaign, jobs: list[Job], *, flags: dict | None = Non
                     echo=print) -> list[Submission]:
     """Write the manifest and array script(s) of the unfinished jobs and sbatch them
     (dry_run: print the sbatch commands and scripts, write and submit nothing)."""
-    settings = slurm_settings(camp, flags)
+    settings = slurm_settings(camp, flags, jobs)
+    if camp.slurm.get("time") == "auto" and not (flags or {}).get("time"):
+        echo(f"slurm time per task: {settings['time']} (auto: {AUTO_TIME_MARGIN:g} x the "
+             f"largest job's estimated cost)")
     if not dry_run and not shutil.which("sbatch"):
         raise SilcsimError("submit: sbatch not found (not a SLURM login node?); "
                            "--dry-run prints the script without submitting")

@@ -31,9 +31,12 @@ def expand(campaign, out, results, overrides):
     """Validate a campaign and list its jobs (or write the manifest with --out)."""
     from ..campaign import write_manifest
 
+    from ..campaign.cost import campaign_cost, describe
+
     camp, jobs = _load(campaign, results, overrides)
     head = (f"campaign {camp.name}: {len(jobs)} jobs ({camp.n_points} points x "
-            f"{camp.repeats} repeat{'s' if camp.repeats != 1 else ''}) -> {camp.output}")
+            f"{camp.repeats} repeat{'s' if camp.repeats != 1 else ''}) -> {camp.output}\n"
+            f"{describe(campaign_cost(jobs))}")
     if out:
         path = write_manifest(camp, jobs, out)
         click.echo(f"{head}\nmanifest: {path}")
@@ -144,6 +147,9 @@ def submit(campaign, dry_run, partition, time_, cpus_per_task, mem, max_parallel
     camp, jobs = _load(campaign, results, overrides)
     flags = {"partition": partition, "time": time_, "cpus_per_task": cpus_per_task,
              "mem": mem, "max_parallel": max_parallel, "account": account, "qos": qos}
+    if dry_run:
+        from ..campaign.cost import campaign_cost, describe
+        click.echo(describe(campaign_cost(jobs)))
     submit_campaign(camp, jobs, flags=flags, dry_run=dry_run, retry_failed=retry_failed,
                     force=force, echo=click.echo)
 

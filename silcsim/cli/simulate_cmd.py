@@ -18,6 +18,7 @@ _HEADLINE = [("fracture_force_N", "fracture force", "N"),
              ("t10_pct", "t10", "%"),
              ("n_impacts", "impacts", ""),
              ("impacts_to_fracture", "impacts to fracture", ""),
+             ("stop_time_after_peak_ms", "stopped", "ms after the peak"),
              ("wall_time_s", "wall time", "s")]
 
 
@@ -82,6 +83,8 @@ def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, a
         if key.startswith("specific_input") and str(row.get("input_energy_source", "")
                                                     ).startswith("work"):
             unit += " (work of the prescribed ball)"
+        if key == "stop_time_after_peak_ms":
+            unit += f" ({row.get('stop_reason')})"
         if key == "impacts_to_fracture" and "n_impacts" in row and v != v:   # NaN
             v = "none"
         if isinstance(v, float):

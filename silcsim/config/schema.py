@@ -225,16 +225,27 @@ SCHEMA: tuple[Field, ...] = (
     F("run.dt", "time", None, "explicit time step, overriding dt_factor (null: from "
       "dt_factor)", range="> 0", nullable=True),
     F("run.stop", "enum", "adaptive", "fixed: run for duration after first contact; "
-      "adaptive: stop once the fracture is over, duration being the cap",
+      "adaptive: stop once the fracture is over (the load has collapsed and bonds no "
+      "longer break at the rate of the fracture), duration being the cap",
       choices=("adaptive", "fixed")),
     F("run.duration", "time", None, "simulated time after first contact (fixed: "
       "required), or its cap (adaptive; null: the SILC test runs until the ball has "
       "travelled through the specimen's height at impact speed, the UCS/tension tests "
       "until the platens have closed by 10 % of the specimen length)", range="> 0",
       nullable=True),
-    F("run.stop_force_fraction", "dimensionless", 0.2, "adaptive stop: rod force has fallen "
-      "below this fraction of its peak ...", range="(0, 1)"),
-    F("run.stop_quiet_time", "time", "0.02 ms", "... and no bond has broken for this long",
+    F("run.stop_force_fraction", "dimensionless", 0.2, "adaptive stop: the filtered rod "
+      "force has fallen, and stays, below this fraction of its peak (UCS/tension: the "
+      "stress) ...",
+      range="(0, 1)"),
+    F("run.stop_rate_fraction", "dimensionless", 0.05, "... and the bonds broken in the "
+      "last stop_rate_window are at most this fraction of the most broken in any such "
+      "window of the test (the fracture's own rate: independent of the sphere count)",
+      range="(0, 1)"),
+    F("run.stop_rate_window", "time", "0.04 ms", "width of the window over which the "
+      "breaking rate is counted; both conditions must hold over one whole window",
+      range="> 0"),
+    F("run.stop_quiet_time", "time", "0.02 ms", "a dynamic ball has left the specimen "
+      "when it has not touched it for this long (rebound; repeated impacts)",
       range=">= 0"),
     F("run.record_every", "int", 1, "steps between recorded time-series samples",
       range=">= 1"),

@@ -4,8 +4,9 @@ one impact to the next.
 
 Each impact is a phase of the one driver: the ball enters at the impact speed a few steps
 above first contact and the phase ends when the ball has rebounded (no contact for
-run.stop_quiet_time after touching it) or the load of this impact has collapsed, capped by the SILC
-test's time cap. Then the specimen settles for ball.settle_time (ball parked far above;
+run.stop_quiet_time after touching it) or this impact's fracture is over (the SILC test's
+resolution-free rule on the impact's records: load collapsed, breaking rate down to
+run.stop_rate_fraction of its peak), capped by the SILC test's time cap. Then the specimen settles for ball.settle_time (ball parked far above;
 kinetic damping: every sphere velocity zeroed every SETTLE_EVERY steps) and the ball is
 launched again above the specimen's new top. The run stops at the first impact after
 which the largest fragment holds less than analysis.broken_mass_fraction of the mass.
@@ -97,7 +98,7 @@ def largest_fragment_fraction_now(sim, spec) -> tuple[float, np.ndarray]:
 
 
 def broken_and_over(sim, spec, cfg: dict, start_step: int, broken_before: int) -> bool:
-    """This impact's load is over (silc.load_over on its records) and it broke the
+    """This impact's fracture is over (silc.load_over on its records) and it broke the
     specimen (largest fragment below analysis.broken_mass_fraction of the mass)."""
     if not load_over(sim, cfg, start_step, broken_before):
         return False

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ..analysis import fragments as fragment_table
-from ..analysis import load_collapsed, lowpass, sieve_distribution, silc_measures
+from ..analysis import fracture_over, lowpass, sieve_distribution, silc_measures
 from ..analysis.fragments import fragment_summary, new_fracture_surface_area
 from ..config import config_hash, flatten
 from ..engine import Ball, Rod, Simulation, time_step
@@ -48,6 +48,7 @@ from .common import (
 )
 from .driver import CheckpointOp, Operation, ProgressOp, StopRule, Trigger, drive
 
+NAN = float("nan")
 FLIGHT_MARGIN_STEPS = 20   # the run starts this many steps of ball travel before contact
 CHECK_EVERY = 200          # steps between stop checks (aligned to the global step index)
 
@@ -182,23 +183,32 @@ def _records_since(sim: Simulation, start_step: int | None) -> np.ndarray:
     return rec if start_step is None else rec[rec[:, 0] >= start_step]
 
 
-def load_over(sim: Simulation, cfg: dict, start_step: int | None = None,
-              broken_before: int = 0) -> bool:
-    """The fracture is over (the `fractured` criterion of the measures): bonds have broken
-    (more than `broken_before`), none for run.stop_quiet_time, and the filtered rod force
-    recorded since `start_step` (all of it: None) has fallen below
-    run.stop_force_fraction of its peak."""
+def stop_decision(sim: Simulation, cfg: dict, start_step: int | None = None,
+                  broken_before: int = 0) -> dict:
+    """The adaptive stop rule on the records since `start_step` (all of them: None):
+    analysis.fracture_over on the filtered rod force and the broken-bond count, with
+    run.stop_force_fraction, run.stop_rate_fraction and run.stop_rate_window; no decision
+    before more than `broken_before` bonds have broken."""
     run, a = cfg["run"], cfg["analysis"]
     if sim.n_broken <= broken_before:
-        return False
-    if (sim.step - int(sim.bonds.break_step.max())) * sim.dt < run["stop_quiet_time"]:
-        return False
+        return {"over": False}
     rec = _records_since(sim, start_step)
     if len(rec) < 16:
-        return False
-    rod = lowpass(rec[:, sim.channels.index("rod_force_N")], sim.dt * sim.record_every,
+        return {"over": False}
+    ch = sim.channels
+    rod = lowpass(rec[:, ch.index("rod_force_N")], sim.dt * sim.record_every,
                   a["filter_cutoff"], a["filter_order"])
-    return load_collapsed(rod, run["stop_force_fraction"])
+    broken = sim.n_bonds - rec[:, ch.index("intact_bonds")]
+    return fracture_over(rec[:, ch.index("time_ms")], rod, broken,
+                         window_ms=run["stop_rate_window"],
+                         force_fraction=run["stop_force_fraction"],
+                         rate_fraction=run["stop_rate_fraction"])
+
+
+def load_over(sim: Simulation, cfg: dict, start_step: int | None = None,
+              broken_before: int = 0) -> bool:
+    """The fracture is over (stop_decision)."""
+    return stop_decision(sim, cfg, start_step, broken_before)["over"]
 
 
 def ball_out_of_contact(sim: Simulation, cfg: dict, start_step: int | None = None) -> bool:
@@ -209,8 +219,9 @@ def ball_out_of_contact(sim: Simulation, cfg: dict, start_step: int | None = Non
     return len(f) >= n and bool(np.all(f[-n:] == 0.0)) and bool(np.any(f != 0.0))
 
 
-def fracture_over(sim: Simulation, cfg: dict, info: dict) -> bool:
-    """Adaptive stop: the specimen has fractured and no bond has broken for a while."""
+def fracture_is_over(sim: Simulation, cfg: dict, info: dict) -> bool:
+    """Adaptive stop: the load has collapsed and bonds no longer break at the rate of the
+    fracture (stop_decision)."""
     return load_over(sim, cfg)
 
 
@@ -246,7 +257,7 @@ def run_silc(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool =
         ops.append(SnapshotOp(spec, out, info, snap_steps))
     if adaptive:
         stop_at = Trigger(period=CHECK_EVERY, after=info["contact_step"])
-        ops += [StopRule(lambda s: fracture_over(s, cfg, info), "fracture_over", stop_at),
+        ops += [StopRule(lambda s: fracture_is_over(s, cfg, info), "fracture_over", stop_at),
                 StopRule(lambda s: ball_rebounded(s, cfg, info), "ball_rebounded", stop_at)]
     ops.append(CheckpointOp(ckpt, end))       # last: it saves the step's final state
     stop_reason = (drive(sim, end, ops, chunk=CHECK_EVERY)
@@ -368,6 +379,37 @@ def breakage_measures(spec, cfg, frag, labels, meas, mass) -> dict:
     return out
 
 
+STOP_CRITERIA = {
+    "fracture_over": "the rod force collapsed below run.stop_force_fraction x peak and the "
+                     "breaking rate fell to run.stop_rate_fraction x its peak",
+    "ball_rebounded": "the dynamic ball left the specimen (no contact for "
+                      "run.stop_quiet_time) moving up",
+    "time_cap": "the cap (run.duration, else the ball's travel through the specimen) came "
+                "before the fracture was over",
+    "duration": "run.stop: fixed, run.duration after contact",
+}
+
+
+def stop_figures(ts: pd.DataFrame, cfg: dict, n_bonds: int, stop_reason: str,
+                 time_of_peak_ms) -> dict:
+    """The summary's account of the stop: which criterion ended the run, when after the
+    peak (and after the collapse of the load), and the breaking rates it compared (share
+    of the test's bonds per ms, over run.stop_rate_window)."""
+    run = cfg["run"]
+    t = ts["time_ms"].to_numpy()
+    end = float(t[-1]) if len(t) else NAN
+    d = fracture_over(t, ts["rod_force_filtered_N"].to_numpy(), ts["broken_bonds"].to_numpy(),
+                      window_ms=run["stop_rate_window"], force_fraction=run["stop_force_fraction"],
+                      rate_fraction=run["stop_rate_fraction"])
+    per_ms = 100.0 / max(n_bonds, 1) / run["stop_rate_window"]
+    peak = float(time_of_peak_ms) if time_of_peak_ms is not None else NAN
+    return {"stop_criterion": STOP_CRITERIA.get(stop_reason, stop_reason),
+            "stop_time_after_peak_ms": end - peak,
+            "collapse_time_after_peak_ms": d["collapse_time_ms"] - peak,
+            "breaking_rate_peak_pct_per_ms": d["breaking_rate_peak"] * per_ms,
+            "breaking_rate_end_pct_per_ms": d["breaking_rate_now"] * per_ms}
+
+
 def write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason,
                   measure_from_step: int | None = None, extra: dict | None = None) -> dict:
     """The run's result files (summary.parquet last). The fracture measures come from the
@@ -388,6 +430,7 @@ def write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason,
     meas = silc_measures(ts_meas, mass, nb, dt_rec, cutoff_khz=a["filter_cutoff"],
                          order=a["filter_order"], stiffness_range=tuple(a["stiffness_range"]),
                          collapse_fraction=cfg["run"]["stop_force_fraction"])
+    meas.update(stop_figures(ts_meas, cfg, nb, stop_reason, meas.get("time_of_peak_ms")))
     alive = sim.bonds.alive.astype(bool)
     frag, labels = fragment_table(spec.n_particles, spec.bonds, alive, spec.radii, density,
                                   positions=sim.particles.x)

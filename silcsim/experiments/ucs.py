@@ -51,8 +51,24 @@ GAUGES = "checkpoint_gauges.npz"   # the gauge readings up to a checkpoint
 def has_failed(stress, fraction: float) -> bool:
     """The specimen has failed: the stress has fallen below `fraction` of an earlier peak."""
     s = np.asarray(stress, dtype=float)
+    if s.size == 0:
+        return False
     k = int(np.argmax(s))
     return k < len(s) - 1 and s[-1] < fraction * s[k]
+
+
+def past_peak(stress, strain) -> bool:
+    """The platens have closed (or opened) past the stress peak by as much again as up to
+    it, and the stress is below that peak: a crushed specimen that keeps a residual
+    strength under closing platens is done too (every measure is fixed by then: Y and nu
+    on the rising branch, UCS at the peak). A ratio of the test to itself, like
+    has_failed: no dependence on the sphere count."""
+    s = np.asarray(stress, dtype=float)
+    e = np.abs(np.asarray(strain, dtype=float))
+    if s.size < 2 or e.size != s.size:
+        return False
+    k = int(np.argmax(s))
+    return k < len(s) - 1 and e[k] > 0 and e[-1] - e[k] >= e[k] and s[-1] < s[k]
 
 
 def _time_cap(cfg: dict, height: float, dt: float) -> float:
@@ -125,6 +141,9 @@ class GaugeSampler(Operation):
     def stress(self) -> list:
         return [row[4] for row in self.rows]
 
+    def platen_strain(self) -> list:
+        return [row[8] for row in self.rows]
+
     def save(self, path):
         pend = np.array(self.pending if self.pending is not None else (), float)
         write_npz(path, rows=np.array(self.rows, float), pending=pend)
@@ -179,10 +198,14 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
     ckpt = start_run(sim, cfg, out, chash, resume, checkpoint_every,
                      extra=lambda: gauges.save(out / GAUGES),
                      restore=lambda: gauges.load(out / GAUGES))
+    check = Trigger(period=CHECK_EVERY, steps=(max_steps,))
     failed = StopRule(lambda s: s.n_broken > 0 and has_failed(gauges.stress(),
                                                               run["stop_force_fraction"]),
-                      "failed", Trigger(period=CHECK_EVERY, steps=(max_steps,)))
-    ops = [gauges, failed, ProgressOp(Progress(max_steps * dt, progress)),
+                      "failed", check)
+    beyond = StopRule(lambda s: s.n_broken > 0 and past_peak(gauges.stress(),
+                                                             gauges.platen_strain()),
+                      "past_peak", check)
+    ops = [gauges, failed, beyond, ProgressOp(Progress(max_steps * dt, progress)),
            CheckpointOp(ckpt, max_steps)]
     stop_reason = drive(sim, max_steps, ops, chunk=SAMPLE_EVERY) or "duration"
     rows = gauges.rows
@@ -218,7 +241,7 @@ def run_ucs(cfg: dict, out_dir, *, progress=None, resume=False, checkpoint_every
     })
     # a run that ended (run.duration / max_steps) before the stress fell off its peak has
     # not measured a strength: keep the series and Y, but no UCS / UTS
-    row["peak_reached"] = stop_reason == "failed"
+    row["peak_reached"] = stop_reason in ("failed", "past_peak")
     row["ucs_MPa" if kind == "ucs" else "uts_MPa"] = peak if row["peak_reached"] else np.nan
     ss["axial_strain_loading"] = ea
     ss["diametral_strain_loading"] = ed
