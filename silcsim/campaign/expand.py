@@ -56,7 +56,8 @@ CAMPAIGN_KEYS: dict[str, str] = {
 #: keys of the `slurm:` block: (type, description)
 SLURM_KEYS: dict[str, tuple[str, str]] = {
     "partition": ("str", "partition (queue) name"),
-    "time": ("time", "time limit per job: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM or D-HH:MM:SS, or auto (from the estimated cost of the largest job, campaign.cost)"),
+    "time": ("time", "time limit per job: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM or "
+             "D-HH:MM:SS, or auto (from the largest job's estimated cost, campaign.cost)"),
     "cpus_per_task": ("int", "CPUs per job (per MPI rank); the job's threads"),
     "mem": ("mem", "memory per node, e.g. 4G or 8000M"),
     "max_parallel": ("int", "at most this many array tasks run at once (%N)"),

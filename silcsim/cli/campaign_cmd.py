@@ -30,7 +30,6 @@ def _load(campaign, results, overrides):
 def expand(campaign, out, results, overrides):
     """Validate a campaign and list its jobs (or write the manifest with --out)."""
     from ..campaign import write_manifest
-
     from ..campaign.cost import campaign_cost, describe
 
     camp, jobs = _load(campaign, results, overrides)

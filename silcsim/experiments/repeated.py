@@ -6,10 +6,11 @@ Each impact is a phase of the one driver: the ball enters at the impact speed a 
 above first contact and the phase ends when the ball has rebounded (no contact for
 run.stop_quiet_time after touching it) or this impact's fracture is over (the SILC test's
 resolution-free rule on the impact's records: load collapsed, breaking rate down to
-run.stop_rate_fraction of its peak), capped by the SILC test's time cap. Then the specimen settles for ball.settle_time (ball parked far above;
-kinetic damping: every sphere velocity zeroed every SETTLE_EVERY steps) and the ball is
-launched again above the specimen's new top. The run stops at the first impact after
-which the largest fragment holds less than analysis.broken_mass_fraction of the mass.
+run.stop_rate_fraction of its peak), capped by the SILC test's time cap. Then the
+specimen settles for ball.settle_time (ball parked far above; kinetic damping: every
+sphere velocity zeroed every SETTLE_EVERY steps) and the ball is launched again above
+the specimen's new top. The run stops at the first impact after which the largest fragment
+holds less than analysis.broken_mass_fraction of the mass.
 
 Per impact (impacts.parquet): the peak filtered rod force, the stiffness of the loading
 branch (silc_measures on the impact's records), bonds broken, the ball's rebound speed

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..analysis import fragments as fragment_table
 from ..analysis import fracture_over, lowpass, sieve_distribution, silc_measures
+from ..analysis import fragments as fragment_table
 from ..analysis.fragments import fragment_summary, new_fracture_surface_area
 from ..config import config_hash, flatten
 from ..engine import Ball, Rod, Simulation, time_step
