@@ -2,7 +2,7 @@
 # from 100 mm) at the coarsest resolution of the thesis's ladder, Rmax/L 0.128 (about 550
 # spheres): it runs in seconds. Copy it as a starting point for your own configs; every
 # key is described in docs/config.md.
-#   silcsim simulate configs/demo.yaml --out results/demo
+#   silcsim simulate configs/demo.yaml --out runs/demo-1
 name: demo
 experiment: silc
 

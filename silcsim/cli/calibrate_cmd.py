@@ -10,6 +10,7 @@ import click
 
 from ..errors import SilcsimError
 from ..layout import strict_dumps as _json
+from ._common import quantity_with_unit, threads_option
 
 _INVERT_NAMES = {"youngs_modulus": "--youngs-modulus", "ucs": "--ucs", "nu_b": "--nu-b",
                  "tan_angle": "--tan-angle"}
@@ -19,14 +20,15 @@ def _gpa(mpa: float) -> str:
     return f"{mpa / 1000:.4g} GPa"
 
 
-@click.group("calibrate")
+@click.group("calibrate", short_help="Calibration: fit K1..K8, invert Y/UCS, match a force.")
 def calibrate():
     """Calibration (thesis ch. 3): fit K1..K8, invert Y/UCS to Yb/Cb, match a force."""
 
 
 @calibrate.command("fit")
 @click.argument("results", nargs=-1, required=True, type=click.Path(file_okay=False))
-@click.option("--out", "out", type=click.Path(dir_okay=False), default="calibration.yaml",
+@click.option("--out", "-o", "out", type=click.Path(dir_okay=False),
+              default="calibration.yaml",
               show_default=True, help="write the fitted K values to this calibration file")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False), default=None,
               help="write the Fig 3.11-style plot of the fit and a Fig 3.2-style stress-strain "
@@ -39,7 +41,11 @@ def calibrate():
 @click.option("--json", "as_json", is_flag=True, help="print the comparison as JSON")
 def fit(results, out, plot_dir, all_rows, unweighted, as_json):
     """Fit Eqs 3.1-3.4 to the UCS / tension runs of campaign RESULTS folders (give a
-    compression and a tension campaign together to get all of K1..K8)."""
+    compression and a tension campaign together to get all of K1..K8).
+
+    \b
+    Example:
+      silcsim calibrate fit results/ucs-y-quick --out calibration.yaml"""
     import pandas as pd
 
     from ..calibration.fit import (
@@ -107,19 +113,23 @@ def fit(results, out, plot_dir, all_rows, unweighted, as_json):
                    "Table 3.3)")
 @click.option("--config", "config_in", type=click.Path(dir_okay=False), default=None,
               help="a config to write the beam values into (with --out)")
-@click.option("--out", "out", type=click.Path(dir_okay=False), default=None,
+@click.option("--out", "-o", "out", type=click.Path(dir_okay=False), default=None,
               help="where to write that config")
 @click.option("--json", "as_json", is_flag=True, help="print the result as JSON")
 def invert_cmd(ym, ucs, nu_b, tan_angle, cal_file, config_in, out, as_json):
     """Beam modulus Yb and cohesion Cb for a measured Young's modulus and UCS
-    (thesis Eqs 6.1-6.2)."""
+    (thesis Eqs 6.1-6.2). Give the units: a bare number is refused.
+
+    \b
+    Example:
+      silcsim calibrate invert --youngs-modulus 1.8GPa --ucs 27.9MPa"""
     from ..config import dump_yaml, load_raw, parse_quantity, resolve, set_dotted
     from ..relations import THESIS, Calibration, invert
 
     if (config_in is None) != (out is None):
         raise SilcsimError("invert: --config IN.yaml and --out OUT.yaml go together")
-    y = parse_quantity(ym, "stress", "--youngs-modulus")
-    s = parse_quantity(ucs, "stress", "--ucs")
+    y = quantity_with_unit(ym, "stress", "--youngs-modulus", "1.8GPa or 1800MPa")
+    s = quantity_with_unit(ucs, "stress", "--ucs", "27.9MPa")
     raw = None
     if config_in is not None:
         raw = load_raw(config_in)
@@ -188,7 +198,7 @@ def invert_cmd(ym, ucs, nu_b, tan_angle, cal_file, config_in, out, as_json):
               help="first trial cohesion (default: the config's material.cohesion)")
 @click.option("--jobs", "-j", "workers", type=int, default=1, show_default=True,
               help="repeats run at once (processes)")
-@click.option("--threads", type=int, default=None, help="threads per run")
+@threads_option()
 @click.option("--workdir", type=click.Path(file_okay=False), default=None,
               help="folder for the runs (default results/match-force-<config hash>); "
                    "finished runs in it are reused")
@@ -198,19 +208,22 @@ def invert_cmd(ym, ucs, nu_b, tan_angle, cal_file, config_in, out, as_json):
 def match_force_cmd(config, target, repeats, tol, max_iter, cohesion0, workers, threads,
                     workdir, overrides, as_json):
     """Find the cohesion at which the mean simulated fracture force of CONFIG's specimen
-    matches a measured one (thesis 8.3)."""
+    matches a measured one (thesis 8.3).
+
+    \b
+    Example:
+      silcsim calibrate match-force configs/demo.yaml --target 5.2kN --repeats 4"""
     from ..calibration.match_force import format_iterations, match_force
     from ..config import load_config, parse_quantity
 
     if not Path(config).is_file():
         raise SilcsimError(f"match-force: config file {config} not found")
-    f = parse_quantity(target, "force", "--target")
+    f = quantity_with_unit(target, "force", "--target", "5.2kN or 5200N")
     tol_v = parse_quantity(tol, "dimensionless", "--tol")
-    c0 = None if cohesion0 is None else parse_quantity(cohesion0, "stress", "--cohesion0")
+    c0 = None if cohesion0 is None else quantity_with_unit(cohesion0, "stress", "--cohesion0",
+                                                           "37.2MPa")
     overrides = list(overrides)
     if threads is not None:
-        if threads < 0:
-            raise SilcsimError(f"--threads: must be >= 0, got {threads}")
         overrides.append(f"run.threads={threads}")
     cfg = load_config(config, overrides)
 

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from ..errors import EXIT_RESUMABLE, SilcsimError
+from ._common import results_folder, threads_option
 
 _SET = click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
                     help="fixed override for every job (added to the campaign's set:)")
@@ -21,14 +22,19 @@ def _load(campaign, results, overrides):
     return camp, expand(camp)
 
 
-@click.command("expand")
+@click.command("expand", short_help="Validate a campaign, estimate its cost, list its jobs.")
 @click.argument("campaign", type=click.Path(dir_okay=False))
-@click.option("--out", "out", type=click.Path(dir_okay=False), default=None,
+@click.option("--out", "-o", "out", type=click.Path(dir_okay=False), default=None,
               help="write the manifest here (.parquet, .csv or .json) instead of printing it")
 @_RESULTS
 @_SET
 def expand(campaign, out, results, overrides):
-    """Validate a campaign and list its jobs (or write the manifest with --out)."""
+    """Validate a campaign, print its estimated cost and list its jobs (or write the
+    manifest with --out).
+
+    \b
+    Example:
+      silcsim expand campaigns/cracks-thesis.yaml"""
     from ..campaign import write_manifest
     from ..campaign.cost import campaign_cost, describe
 
@@ -48,12 +54,11 @@ def expand(campaign, out, results, overrides):
         click.echo(f"... {len(jobs) - len(shown)} more (--out jobs.parquet writes them all)")
 
 
-@click.command("run")
+@click.command("run", short_help="Run a campaign on this machine (a process pool).")
 @click.argument("campaign", type=click.Path(dir_okay=False))
 @click.option("--jobs", "-j", "workers", type=click.IntRange(min=1), default=None,
               help="jobs at once (default: the number of cores)")
-@click.option("--threads", type=click.IntRange(min=1), default=None,
-              help="threads per job (default: cores / jobs)")
+@threads_option()
 @click.option("--resume/--no-resume", default=True, show_default=True,
               help="skip jobs already done (--no-resume runs every job again)")
 @click.option("--retry-failed", is_flag=True, help="run the jobs that failed before again")
@@ -75,7 +80,7 @@ def run(campaign, workers, threads, resume, retry_failed, quiet, results, overri
     camp, jobs = _load(campaign, results, overrides)
     click.echo(f"campaign {camp.name}: {len(jobs)} jobs -> {camp.output}")
     try:
-        rep = run_campaign(camp, jobs, workers=workers, threads=threads, resume=resume,
+        rep = run_campaign(camp, jobs, workers=workers, threads=threads or None, resume=resume,
                            retry_failed=retry_failed, progress=False if quiet else None)
     except KeyboardInterrupt:
         click.echo("interrupted before any job ran")
@@ -140,7 +145,11 @@ def run(campaign, workers, threads, resume, retry_failed, quiet, results, overri
 @_SET
 def submit(campaign, dry_run, partition, time_, cpus_per_task, mem, max_parallel, account,
            qos, retry_failed, force, results, overrides):
-    """Submit a campaign's unfinished jobs to SLURM as a job array."""
+    """Submit a campaign's unfinished jobs to SLURM as a job array.
+
+    \b
+    Example:
+      silcsim submit campaigns/cracks-thesis.yaml --dry-run"""
     from ..campaign.slurm import submit_campaign
 
     camp, jobs = _load(campaign, results, overrides)
@@ -197,23 +206,21 @@ def run_job(manifest, index, index_file, force):
         click.get_current_context().exit(1)
 
 
-@click.command("status")
+@click.command("status", short_help="Job counts by state and the failures of a campaign.")
 @click.argument("results", type=click.Path())
 @click.option("--json", "as_json", is_flag=True, help="counts and failures as JSON")
 @click.option("--all", "show_all", is_flag=True, help="list every job with its state")
 def status(results, as_json, show_all):
     """Counts of a campaign's jobs by state, and the failures with their errors.
-    RESULTS is a results folder (or the campaign file)."""
+    RESULTS is a results folder (or the campaign file).
+
+    \b
+    Example:
+      silcsim status campaigns/demo.yaml"""
     from ..campaign.store import STATES, job_states, slurm_active_jobs
     from ..report.aggregate import mixed_versions
 
-    p = Path(results)
-    if p.is_file():
-        from ..campaign import load_campaign
-
-        p = load_campaign(p).output
-    if not p.exists():
-        raise SilcsimError(f"status: {results}: no such folder (has the campaign run yet?)")
+    p = results_folder(results, "status")
     info = {}
     if (p / "campaign.json").is_file():
         try:

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import click
 
+from ._common import results_folder
+
 _FORMAT = click.option("--format", "fmt", type=click.Choice(["png", "pdf", "svg"],
                                                             case_sensitive=False),
                        default="png", show_default=True, help="figure file format")
@@ -43,9 +45,9 @@ def _report_lines(rep) -> list[str]:
     return out
 
 
-@click.command("aggregate")
-@click.argument("results", type=click.Path(file_okay=False))
-@click.option("--out", "out", type=click.Path(), default=None,
+@click.command("aggregate", short_help="Gather job summaries into results/stats tables.")
+@click.argument("results", type=click.Path())
+@click.option("--out", "-o", "out", type=click.Path(), default=None,
               help="write the results table here (.parquet or .csv; the statistics go "
                    "beside it as <name>_stats) or into this folder; default: the results "
                    "folder's results.parquet and stats.parquet")
@@ -57,10 +59,15 @@ def _report_lines(rep) -> list[str]:
               help="print one JSON object (paths, counts, notes) instead of the text")
 def aggregate(results, out, figures, fmt, experiments, as_json):
     """Gather a campaign's job summaries into one results table and its statistics per
-    sweep point (n, mean, SD, SE, median; log-normal fit of the specific energy)."""
+    sweep point (n, mean, SD, SE, median; log-normal fit of the specific energy).
+    RESULTS is a results folder (or the campaign file).
+
+    \b
+    Example:
+      silcsim aggregate results/demo --out demo.csv"""
     from ..report.aggregate import load_study, output_paths, write_table
 
-    study = load_study(results)
+    study = load_study(results_folder(results, "aggregate"))
     rpath, spath = output_paths(study.results_dir, out)
     write_table(study.results, rpath)
     write_table(study.stats, spath)
@@ -93,9 +100,9 @@ def aggregate(results, out, figures, fmt, experiments, as_json):
             click.echo(line)
 
 
-@click.command("report")
-@click.argument("results", nargs=-1, required=True, type=click.Path(file_okay=False))
-@click.option("--out", "out", type=click.Path(file_okay=False), default=None,
+@click.command("report", short_help="Figures, report.html/md and tidy tables of a study.")
+@click.argument("results", nargs=-1, required=True, type=click.Path())
+@click.option("--out", "-o", "out", type=click.Path(file_okay=False), default=None,
               help="report folder (default: <results>/report; required with several "
                    "results folders)")
 @_FORMAT
@@ -107,12 +114,18 @@ def report(results, out, fmt, experiments, calibration):
     """Write the figures that fit the campaign's swept parameters (each with the CSV of
     what it plots), report.html (self-contained), report.md, and the tidy tables
     results.parquet / stats.parquet (in the results folder). Several results folders are
-    pooled into one study (e.g. the three Barbosa campaigns for the parity figure)."""
+    pooled into one study (e.g. the three Barbosa campaigns for the parity figure).
+    RESULTS are results folders (or campaign files).
+
+    \b
+    Example:
+      silcsim report campaigns/demo.yaml"""
     from ..relations import load_calibration
     from ..report.report import report as make_report
 
     cal = load_calibration(calibration) if calibration else None
-    rep = make_report(list(results), out_dir=out, fmt=fmt, experiments=experiments,
+    folders = [results_folder(r, "report") for r in results]
+    rep = make_report(folders, out_dir=out, fmt=fmt, experiments=experiments,
                       calibration=cal)
     click.echo(rep.status)
     for line in _report_lines(rep):

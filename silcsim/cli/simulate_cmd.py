@@ -7,6 +7,7 @@ import click
 
 from ..errors import SilcsimError
 from ..layout import strict_dumps as _json
+from ._common import threads_option
 
 _HEADLINE = [("fracture_force_N", "fracture force", "N"),
              ("time_of_peak_ms", "time of peak", "ms"),
@@ -22,19 +23,38 @@ _HEADLINE = [("fracture_force_N", "fracture force", "N"),
              ("wall_time_s", "wall time", "s")]
 
 
-@click.command("simulate")
+def _refuse_earlier_results(out: Path) -> None:
+    """A folder with a finished or a checkpointed run is not overwritten silently."""
+    from ..layout import CHECKPOINT, SUMMARY
+
+    if (out / SUMMARY).exists():
+        raise SilcsimError(f"simulate: {out} holds the results of an earlier run "
+                           f"({SUMMARY}); give another --out, or --force to replace them")
+    if (out / CHECKPOINT).exists():
+        raise SilcsimError(f"simulate: {out} holds a checkpointed run; continue it with "
+                           f"--resume {out}, or --force to start again")
+
+
+@click.command("simulate", short_help="Run one virtual test into a results folder.")
 @click.argument("config", required=False, type=click.Path(dir_okay=False))
-@click.option("--out", "out", type=click.Path(file_okay=False), help="output folder")
+@click.option("--out", "-o", "out", type=click.Path(file_okay=False), help="output folder")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="override a config value, e.g. --set specimen.resolution=0.064")
 @click.option("--checkpoint-every", type=int, default=None, help="steps between checkpoints")
 @click.option("--resume", "resume", type=click.Path(file_okay=False), default=None,
               help="continue the killed run in this folder")
-@click.option("--threads", type=int, default=None, help="threads (0 = all cores)")
+@threads_option()
 @click.option("--quiet", is_flag=True, help="no progress bar")
+@click.option("--force", is_flag=True,
+              help="write into a folder that holds another run's results (replacing them)")
 @click.option("--json", "as_json", is_flag=True, help="print the summary as one JSON object")
-def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, as_json):
-    """Run one virtual test (SILC by default) and write Parquet results to --out."""
+def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, force,
+             as_json):
+    """Run one virtual test (SILC by default) and write Parquet results to --out.
+
+    \b
+    Example:
+      silcsim simulate configs/demo.yaml --out runs/demo-1 --set specimen.seed=3"""
     from ..config import load_config
     from ..experiments import run_job
 
@@ -49,12 +69,14 @@ def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, a
         cfg = load_config(cfg_file, overrides)
     else:
         if not config:
-            raise SilcsimError("simulate: give a CONFIG file (or --resume DIR)")
+            raise click.UsageError("give a CONFIG file (or --resume DIR)")
         if not out:
-            raise SilcsimError("simulate: give --out DIR for the results")
+            raise click.UsageError("give --out DIR for the results")
         if not Path(config).exists():
             raise SilcsimError(f"simulate: config file {config} not found")
         cfg = load_config(config, overrides)
+        if not force:
+            _refuse_earlier_results(Path(out))
     from ..engine.mpi import world
     comm = world()   # None unless started by mpiexec / srun with several ranks
     if comm is not None and cfg.get("experiment", "silc") != "silc":

@@ -59,16 +59,21 @@ def _clean(v):
     return v
 
 
-@click.command("specimen")
+@click.command("specimen", short_help="Build a specimen and write it as .geo, .vtu or .npz.")
 @click.argument("config", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", "-o", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--out", "-o", "out", required=True,
+              type=click.Path(dir_okay=False, path_type=Path),
               help="output file: .geo (ESyS-Particle), .vtu (ParaView) or .npz (silcsim)")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="override a config key, e.g. --set specimen.resolution=0.064 (repeatable)")
 @click.option("--json", "as_json", is_flag=True, help="print the specimen's figures as JSON")
 def specimen(config: Path, out: Path, overrides, as_json: bool):
     """Build the specimen of CONFIG (pack, bond, tag the rod band, phases, cracks) and
-    write it to OUT."""
+    write it to OUT.
+
+    \b
+    Example:
+      silcsim specimen configs/demo.yaml --out demo.vtu --set specimen.seed=2"""
     from ..specimen import build_specimen, save_specimen, summary
 
     if not config.is_file():
