@@ -195,6 +195,11 @@ def run_campaign(camp: Campaign, jobs: list[Job], *, workers: int | None = None,
         forkserver.ensure_running()    # it imports the engine while we write the manifest
     write_manifest(camp, jobs)      # before any result, so status always finds it
     if todo:
+        # compile once here, not in every worker at the same time
+        from ..experiments.warmup import warm_up_jobs
+
+        warm_up_jobs([j.config for j in todo if j.mpi_ranks <= 1],
+                     echo=lambda s: print(s, file=stream, flush=True))
         _run_pool(todo, rep, workers, threads, not resume, progress, stream)
     rep.elapsed = time.perf_counter() - t0
     return rep

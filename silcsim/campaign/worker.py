@@ -275,6 +275,10 @@ def execute_job(job: dict, *, force: bool = False) -> dict:
             try:
                 from ..experiments import run_job
 
+                if int(job.get("mpi_ranks") or 1) <= 1:   # MPI ranks compile as they go
+                    from ..experiments.warmup import warm_up_jobs
+
+                    warm_up_jobs([cfg], echo=lambda s: print(s, flush=True))
                 t_run = time.perf_counter()
                 try:
                     row = run_job(cfg, out, progress=False, resume=resume)

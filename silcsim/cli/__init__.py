@@ -21,6 +21,7 @@ _COMMANDS = [
     ("report_cmd", "aggregate"),
     ("report_cmd", "report"),
     ("calibrate_cmd", "calibrate"),
+    ("compile_cmd", "compile_cmd"),
 ]
 
 

@@ -82,6 +82,15 @@ def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, f
     if comm is not None and cfg.get("experiment", "silc") != "silc":
         raise SilcsimError(f"simulate: the MPI decomposition runs the silc experiment only; "
                            f"run '{cfg.get('experiment')}' without mpiexec")
+    if comm is None:
+        from ..experiments.warmup import warm_up_jobs
+
+        warm_up_jobs([cfg])          # a cold cache: say so, compile on a tiny copy first
+    else:
+        from ..experiments.warmup import announce, is_warm
+
+        if not is_warm(cfg) and comm.Get_rank() == 0:
+            announce()
     try:
         row = run_job(cfg, out, progress=False if quiet else None, resume=bool(resume),
                       checkpoint_every=checkpoint_every)

@@ -686,18 +686,18 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
         mrow[k, 3] = 1.0 / mat_prm[k, M_G]
         mrow[k, 4] = 1.0 / mat_prm[k, M_C]
         mrow[k, 5] = 1.0 / mat_prm[k, M_CT]
-    nparts = len(bounds) - 1
-    if nparts > 0:
-        for t in prange(nparts):
-            a, o, sc, mine = _block_scratch()
-            for blk in range(bounds[t] // BOND_LANES,
-                             (bounds[t + 1] + BOND_LANES - 1) // BOND_LANES):
-                _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
-                            benergy, bbend, record, fields, owner, me, epart, mrow, True,
-                            gather, Fp, Mp, a, o, sc, mine)
-    else:
-        for blk in prange(nblk):
-            a, o, sc, mine = _block_scratch()
+    # one loop for both paths, so the block code is compiled once: the all-rows path
+    # (empty bounds) is the parts path with one block per part, storing every row
+    direct = len(bounds) > 1
+    nparts = len(bounds) - 1 if direct else nblk
+    for t in prange(nparts):
+        a, o, sc, mine = _block_scratch()
+        if direct:
+            first = bounds[t] // BOND_LANES
+            last = (bounds[t + 1] + BOND_LANES - 1) // BOND_LANES
+        else:
+            first, last = t, t + 1
+        for blk in range(first, last):
             _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
-                        benergy, bbend, record, fields, owner, me, epart, mrow, False,
+                        benergy, bbend, record, fields, owner, me, epart, mrow, direct,
                         gather, Fp, Mp, a, o, sc, mine)

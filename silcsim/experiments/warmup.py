@@ -1,0 +1,183 @@
+"""The engine's one-off compilation, said out loud and done once.
+
+silcsim's kernels are compiled by Numba for the CPU they run on, the first time they are
+used, and cached on disk (the folder in NUMBA_CACHE_DIR, set by `import silcsim`: keyed
+by the source of the kernels; inside it Numba keys each entry by the CPU model and its
+features). A cold cache costs one to two minutes; a warm one loads in seconds.
+
+    if not is_warm(cfg):
+        announce(cfg)                  # "compiling the engine for this machine, once ..."
+    warm_up(cfg)                       # compile (or load) by running a tiny copy of cfg
+
+warm_up runs a coarse copy of the job (the same experiment, specimen kind, ball and
+options, ~300 spheres, a few hundred steps) in a temporary folder, so every kernel the
+job will call is compiled with the job's own types. A marker file beside the cache
+records that this CPU has compiled this experiment, and how long it took.
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+# what a cold compile of one experiment took on the reference machine (2-core VM), for
+# the announcement when this machine has not compiled before
+TYPICAL_COMPILE_S = 120
+WARM_RESOLUTIONS = (0.15, 0.1, 0.08)    # coarsest first; a UCS test needs gauge layers
+WARM_STEPS = 300
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("NUMBA_CACHE_DIR") or tempfile.gettempdir())
+
+
+def _cpu_key() -> str:
+    try:
+        from llvmlite import binding as ll
+
+        name = ll.get_host_cpu_name()
+        feats = ll.get_host_cpu_features().flatten()
+    except Exception:  # noqa: BLE001 - any llvmlite trouble: one key for all
+        name, feats = "cpu", ""
+    return f"{name}-{hashlib.sha1(feats.encode()).hexdigest()[:8]}"
+
+
+def _kind(cfg: dict) -> str:
+    kind = str(cfg.get("experiment", "silc"))
+    if kind == "silc" and int(cfg.get("ball", {}).get("impacts", 1) or 1) > 1:
+        kind = "repeated"
+    packed = "geo" if cfg.get("specimen", {}).get("from_geo") else str(
+        cfg.get("specimen", {}).get("shape", "cylinder"))
+    return f"{kind}-{packed}"
+
+
+def _marker(cfg: dict) -> Path:
+    return cache_dir() / f"warm-{_kind(cfg)}-{_cpu_key()}.json"
+
+
+def is_warm(cfg: dict) -> bool:
+    """This machine's cache holds the kernels a run of cfg uses."""
+    return _marker(cfg).is_file()
+
+
+def expected_seconds() -> float:
+    """The last cold compile measured on this machine (any experiment), else typical."""
+    times = []
+    for p in cache_dir().glob(f"warm-*-{_cpu_key()}.json"):
+        try:
+            times.append(float(json.loads(p.read_text())["compile_seconds"]))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    return max(times) if times else TYPICAL_COMPILE_S
+
+
+def announce(echo=None) -> str:
+    """The line that says a compile is coming, and for how long."""
+    line = (f"compiling the engine for this machine, once: ~{expected_seconds():.0f} s "
+            f"(cached in {cache_dir()}; later runs start at once)")
+    (echo or (lambda s: print(s, file=sys.stderr, flush=True)))(line)
+    return line
+
+
+def coarse_copy(cfg: dict, resolution: float = WARM_RESOLUTIONS[0]) -> dict:
+    """The job at warm-up size: same experiment and options, a coarse specimen (a .geo
+    file is used as it is), a few hundred steps, nothing written but the results."""
+    c = copy.deepcopy(cfg)
+    s = c["specimen"]
+    if not s.get("from_geo"):
+        s["resolution"] = max(float(s.get("resolution") or 0.0), resolution)
+        s["r_max"] = s["r_min"] = None
+        if s.get("cracks", {}).get("count"):
+            s["cracks"]["count"] = min(int(s["cracks"]["count"]), 5)
+        if s.get("phases", {}).get("grade"):
+            s["phases"]["grains"] = min(int(s["phases"].get("grains") or 1), 20)
+    r = c["run"]
+    r.update(max_steps=WARM_STEPS, checkpoint_minutes=0, checkpoint_every=0)
+    if c.get("ball"):
+        c["ball"]["impacts"] = min(int(c["ball"].get("impacts", 1) or 1), 2)
+    c.setdefault("output", {}).update(snapshot_times=[], vtk_times=[])
+    return c
+
+
+def warm_up(cfg: dict) -> float:
+    """Compile (or load from the cache) every kernel a run of cfg uses, by running its
+    coarse copy; marks the cache warm for it. Returns the seconds it took."""
+    from . import run_job
+
+    from ..errors import SilcsimError
+
+    t0 = time.perf_counter()
+    cold = not is_warm(cfg)
+    for k, res in enumerate(WARM_RESOLUTIONS):
+        try:
+            with tempfile.TemporaryDirectory(prefix="silcsim-warmup-") as tmp:
+                run_job(coarse_copy(cfg, res), Path(tmp) / "run", progress=False)
+            break
+        except SilcsimError:
+            if k == len(WARM_RESOLUTIONS) - 1:
+                raise
+    seconds = time.perf_counter() - t0
+    if cold:
+        m = _marker(cfg)
+        try:
+            m.parent.mkdir(parents=True, exist_ok=True)
+            tmp = m.with_name(f".{m.name}.{os.getpid()}")
+            tmp.write_text(json.dumps({"experiment": _kind(cfg), "cpu": _cpu_key(),
+                                       "compile_seconds": seconds}))
+            tmp.replace(m)
+        except OSError:
+            pass   # a read-only cache: it still works, the next run announces again
+    return seconds
+
+
+def warm_up_jobs(configs, echo=None) -> float:
+    """Warm the cache for every kind of job in `configs` (one coarse run per kind, in
+    this process), announcing it when the machine has not compiled before."""
+    say = echo or (lambda t: print(t, file=sys.stderr, flush=True))
+    kinds = {}
+    for c in configs:
+        kinds.setdefault(_kind(c), c)
+    total = 0.0
+    for cfg in kinds.values():
+        if is_warm(cfg):
+            continue
+        with _compile_lock():       # array tasks sharing a cache compile one at a time
+            if is_warm(cfg):        # another process compiled it while we waited
+                continue
+            announce(say)
+            try:
+                s = warm_up(cfg)
+            except Exception as e:  # noqa: BLE001 - the run itself compiles what is missing
+                say(f"warm-up not done ({str(e).splitlines()[0] if str(e) else e!r}); "
+                    f"the run compiles as it goes")
+                continue
+        say(f"compiled in {s:.0f} s")
+        total += s
+    return total
+
+
+class _compile_lock:
+    """An exclusive lock on the cache folder (flock; a no-op where it is unavailable)."""
+
+    def __enter__(self):
+        self.f = None
+        try:
+            import fcntl
+
+            cache_dir().mkdir(parents=True, exist_ok=True)
+            self.f = open(cache_dir() / "compile.lock", "a")
+            fcntl.flock(self.f, fcntl.LOCK_EX)
+        except (OSError, ImportError):
+            if self.f is not None:
+                self.f.close()
+            self.f = None
+        return self
+
+    def __exit__(self, *exc):
+        if self.f is not None:
+            self.f.close()          # closing releases the lock
