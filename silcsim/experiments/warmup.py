@@ -107,9 +107,8 @@ def coarse_copy(cfg: dict, resolution: float = WARM_RESOLUTIONS[0]) -> dict:
 def warm_up(cfg: dict) -> float:
     """Compile (or load from the cache) every kernel a run of cfg uses, by running its
     coarse copy; marks the cache warm for it. Returns the seconds it took."""
-    from . import run_job
-
     from ..errors import SilcsimError
+    from . import run_job
 
     t0 = time.perf_counter()
     cold = not is_warm(cfg)
