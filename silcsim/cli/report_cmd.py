@@ -65,12 +65,12 @@ def aggregate(results, out, figures, fmt, experiments, as_json):
     \b
     Example:
       silcsim aggregate results/demo --out demo.csv"""
-    from ..report.aggregate import load_study, output_paths, write_table
+    from ..report.aggregate import load_study, output_paths, write_stats, write_table
 
     study = load_study(results_folder(results, "aggregate"))
     rpath, spath = output_paths(study.results_dir, out)
     write_table(study.results, rpath)
-    write_table(study.stats, spath)
+    write_stats(study, spath)
     if as_json:
         import json
 

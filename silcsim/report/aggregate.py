@@ -767,8 +767,9 @@ def add_breakage_fits(stats: pd.DataFrame, done: pd.DataFrame, group_columns) ->
 
 # ------------------------------------------------------------------ writing
 
-def write_table(df: pd.DataFrame, path) -> Path:
-    """Atomic write (temporary name, then rename) as .parquet or .csv by the suffix."""
+def write_table(df: pd.DataFrame, path, metadata: dict | None = None) -> Path:
+    """Atomic write (temporary name, then rename) as .parquet or .csv by the suffix;
+    `metadata` (bytes -> bytes) goes into the Parquet file's key-value metadata."""
     from ..campaign.store import atomic_write_bytes, atomic_write_text
 
     path = Path(path)
@@ -776,10 +777,24 @@ def write_table(df: pd.DataFrame, path) -> Path:
     if path.suffix.lower() == ".csv":
         atomic_write_text(path, df.to_csv(index=False))
     else:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.Table.from_pandas(_parquet_safe(df), preserve_index=False)
+        if metadata:
+            table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                                   **metadata})
         buf = io.BytesIO()
-        _parquet_safe(df).to_parquet(buf, index=False)
+        pq.write_table(table, buf)
         atomic_write_bytes(path, buf.getvalue())
     return path
+
+
+def write_stats(study, path, calibration=None) -> Path:
+    """stats.parquet with the study's set-up in its metadata (report.setup)."""
+    from .setup import setup_metadata
+
+    return write_table(study.stats, path, metadata=setup_metadata(study, calibration))
 
 
 def read_table(path) -> pd.DataFrame:
@@ -833,7 +848,7 @@ def aggregate(results_dir, out=None, *, write: bool = True):
     if write:
         rpath, spath = output_paths(study.results_dir, out)
         write_table(study.results, rpath)
-        write_table(study.stats, spath)
+        write_stats(study, spath)
     return study.results, study.stats
 
 

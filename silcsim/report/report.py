@@ -27,8 +27,10 @@ from .aggregate import (
     load_studies,
     not_fractured,
     output_paths,
+    write_stats,
     write_table,
 )
+from .setup import setup_rows
 
 __all__ = ["report", "Report", "summary_table"]
 
@@ -220,7 +222,7 @@ def _status_class(study: Study) -> str:
     return "status"
 
 
-def _html(study: Study, figures, skipped, fmt: str, repro=None) -> str:
+def _html(study: Study, figures, skipped, fmt: str, repro=None, setup=()) -> str:
     e = html.escape
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
              f"<title>silcsim report: {e(study.name)}</title><style>{CSS}</style></head><body>",
@@ -236,6 +238,11 @@ def _html(study: Study, figures, skipped, fmt: str, repro=None) -> str:
                  f"{e(folders)}<br>"
                  f"Swept: {e(swept)}<br>Written {e(time.strftime('%Y-%m-%d %H:%M'))} by "
                  f"silcsim report</p>")
+    if setup:
+        parts.append("<h2>Set-up</h2>")
+        parts.append("<table>" + "".join(f"<tr><th style='text-align:left'>{e(k)}</th>"
+                                         f"<td style='text-align:left'>{e(v)}</td></tr>"
+                                         for k, v in setup) + "</table>")
     parts.append("<h2>Jobs</h2>")
     parts.append(f"<p>{e(_counts_text(study))} (of {study.n_jobs}).</p>")
     failed = _failed(study)
@@ -337,7 +344,7 @@ REPRO_TEXT = ("Every number the thesis states that these campaigns measure, besi
               "thesis number; the last column gives the known reason for a difference.")
 
 
-def _markdown(study: Study, figures, skipped, repro=None) -> str:
+def _markdown(study: Study, figures, skipped, repro=None, setup=()) -> str:
     out = [f"# {study.name}", ""]
     if study.description:
         out += [study.description, ""]
@@ -345,8 +352,11 @@ def _markdown(study: Study, figures, skipped, repro=None) -> str:
     out += [f"- {n}" for n in study.notes]
     swept = ", ".join(study.swept) or "nothing (one sweep point)"
     folders = ", ".join(f"`{p}`" for p in (study.sources or [study.results_dir]))
-    out += [f"Results folder{'s' if study.sources else ''}: {folders}  ", f"Swept: {swept}", "",
-            "## Jobs", "", f"{_counts_text(study)} (of {study.n_jobs}).", ""]
+    out += [f"Results folder{'s' if study.sources else ''}: {folders}  ", f"Swept: {swept}", ""]
+    if setup:
+        out += ["## Set-up", "", "| | |", "|---|---|"]
+        out += [f"| {k} | {str(v).replace('|', '/')} |" for k, v in setup] + [""]
+    out += ["## Jobs", "", f"{_counts_text(study)} (of {study.n_jobs}).", ""]
     failed = _failed(study)
     if not failed.empty:
         out += ["### Failed jobs", "", _md_table(failed)]
@@ -421,7 +431,7 @@ def report(results_dir, out_dir=None, fmt: str = "png", experiments=None,
         # study in the report's folder
         rpath, spath = output_paths(out if pooled else study.results_dir)
         write_table(study.results, rpath)
-        write_table(study.stats, spath)
+        write_stats(study, spath, calibration)
     figures, skipped = [], []
     repro = None
     _remove_previous(out)
@@ -442,8 +452,9 @@ def report(results_dir, out_dir=None, fmt: str = "png", experiments=None,
             atomic_write_text(out / "reproduction.csv", repro.to_csv(index=False))
     html_path = out / "report.html"
     md_path = out / "report.md"
-    atomic_write_text(html_path, _html(study, figures, skipped, fmt, repro))
-    atomic_write_text(md_path, _markdown(study, figures, skipped, repro))
+    setup = setup_rows(study, calibration)
+    atomic_write_text(html_path, _html(study, figures, skipped, fmt, repro, setup))
+    atomic_write_text(md_path, _markdown(study, figures, skipped, repro, setup))
     written = [p.name for f in figures for p in (f.path, f.csv)]
     written += ["stats.csv"] if not study.is_empty else []
     written += ["reproduction.csv"] if repro is not None and not repro.empty else []
