@@ -3,6 +3,7 @@ the thesis's measured forces, the thesis numbers of the reproduction table, the 
 template."""
 from __future__ import annotations
 
+import site
 import subprocess
 import sys
 from pathlib import Path
@@ -24,11 +25,23 @@ print("OK", silcsim.__file__)
 """
 
 
-def test_non_editable_install_has_its_data_files(tmp_path):
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
-                   check=True)
+def _venv_seeing_this_environment(venv: Path) -> Path:
+    """A fresh venv whose own site-packages come first, then this interpreter's (a venv
+    or the base install alike: --system-site-packages would see only the base
+    interpreter's, not an outer venv's). Plain path entries, so the outer environment's
+    .pth hooks (an editable silcsim) do not run in it."""
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     py = venv / "bin" / "python"
+    inner = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()"
+                            "['purelib'])"], capture_output=True, text=True, check=True)
+    outer = [p for p in site.getsitepackages() + [site.getusersitepackages()]
+             if Path(p).is_dir()]
+    (Path(inner.stdout.strip()) / "_outer_environment.pth").write_text("\n".join(outer) + "\n")
+    return py
+
+
+def test_non_editable_install_has_its_data_files(tmp_path):
+    py = _venv_seeing_this_environment(tmp_path / "venv")
     res = subprocess.run([str(py), "-m", "pip", "install", "--no-deps",
                           "--quiet", str(ROOT)], capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
