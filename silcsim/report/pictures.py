@@ -21,7 +21,7 @@ import numpy as np
 
 __all__ = ["read_final_state", "has_final_state", "read_snapshots",
            "draw_fragments", "draw_broken_bonds",
-           "draw_stress", "MAJOR_COLOURS"]
+           "draw_stress", "draw_stress_section", "section_axis", "MAJOR_COLOURS"]
 
 #: colours of the major fragments, largest first (tab10 without its grey)
 MAJOR_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b",
@@ -155,3 +155,49 @@ def draw_stress(ax, snap: dict, vmax: float | None = None):
                     depthshade=False, edgecolors="none")
     _frame(ax, x)
     return sc
+
+
+def section_axis(cylinder_axis: str | None) -> int:
+    """The coordinate normal to the picture plane: across a cylinder lying along x or z
+    (its circular section, ball above, rod below), else z (the x-y plane)."""
+    return 0 if cylinder_axis == "x" else 2
+
+
+def draw_stress_section(ax, snap: dict, vmax: float, normal: int = 2,
+                        ball_y: float | None = None, ball_radius: float | None = None,
+                        cmap: str = "viridis"):
+    """A section through the impact point: every sphere the mid-plane (coordinate
+    `normal` = 0) cuts, drawn as its cut disc coloured by the von Mises stress of its
+    voxel (Eq. 4.6, MPa); the ball's section above (at ball_y) and the rod plane y = 0
+    below. Returns the colour mappable."""
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle, Rectangle
+
+    x, r = snap["x"], snap["r"]
+    vm = snap["particle_von_mises_MPa"]
+    u = 2 if normal == 0 else 0              # the horizontal axis of the picture
+    d = x[:, normal]
+    cut = np.abs(d) < r
+    rc = np.sqrt(np.maximum(r[cut] ** 2 - d[cut] ** 2, 0.0))
+    discs = [Circle((a, b), rr) for a, b, rr in zip(x[cut, u], x[cut, 1], rc)]
+    pc = PatchCollection(discs, cmap=cmap, edgecolor="none")
+    pc.set_array(vm[cut])
+    pc.set_clim(0.0, max(vmax, 1e-9))
+    ax.add_collection(pc)
+    lo = np.array([x[:, u].min() - r.max(), min(x[:, 1].min() - r.max(), 0.0)])
+    hi = np.array([x[:, u].max() + r.max(), x[:, 1].max() + r.max()])
+    span = float(max(hi - lo))
+    # the rod (the plane y = 0 the specimen lies on) and the ball's section
+    ax.add_patch(Rectangle((lo[0] - 0.1 * span, -0.06 * span), (hi[0] - lo[0]) + 0.2 * span,
+                           0.06 * span, facecolor="0.55", edgecolor="none", zorder=3))
+    if ball_y is not None and ball_radius:
+        ax.add_patch(Circle((0.0, ball_y), ball_radius, facecolor="0.82", edgecolor="0.35",
+                            lw=0.8, zorder=3))
+    ax.set_xlim(lo[0] - 0.08 * span, hi[0] + 0.08 * span)
+    ax.set_ylim(-0.08 * span, hi[1] + 0.2 * span)
+    ax.set_aspect("equal")
+    names = "xyz"
+    ax.set_xlabel(f"{names[u]} (mm)", fontsize=7)
+    ax.set_ylabel("y (mm)", fontsize=7)
+    ax.tick_params(labelsize=6)
+    return pc

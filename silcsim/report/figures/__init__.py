@@ -25,6 +25,7 @@ calibration     experiment ucs or tension               3.11 (ratios with fitted
 other sweeps    any other swept key                     sweep_<key>: force, stiffness,
                                                         specific energy vs that key
 energy          any group with >= 3 finished jobs       energy_cdf (if no 5.3/5.7/5.17)
+sieve           every SILC study with t-values          sieve_curve_t_family (7.10 form)
 jk              runs with t10 and Ecs, an energy key    breakage_t10_vs_energy (JK fit)
                 (ball.drop_height/speed/mass) swept
 tavares         a size key swept                        breakage_e50_vs_size
@@ -58,7 +59,7 @@ from .base import (  # noqa: F401 - the public names, re-exported
     read_experiments,
     select_studies,
 )
-from .breakage import fig_impacts, fig_jk, fig_liberation, fig_tavares
+from .breakage import fig_impacts, fig_jk, fig_liberation, fig_sieve, fig_tavares
 from .ch3_calibration import fig_calibration
 from .ch4_single import fig_pictures, fig_single
 from .ch5_studies import fig_resolution, fig_size, fig_ucs_y
@@ -84,7 +85,8 @@ def make_figures(study: Study, out_dir, fmt: str = "png", experiments=None,
               "ucs_y": fig_ucs_y, "cracks": fig_cracks, "grade": fig_grade,
               "calibration": fig_calibration, "sweep": fig_sweeps,
               "pictures": fig_pictures, "jk": fig_jk, "tavares": fig_tavares,
-              "liberation": fig_liberation, "impacts": fig_impacts}.get(s)
+              "sieve": fig_sieve, "liberation": fig_liberation,
+              "impacts": fig_impacts}.get(s)
         try:
             if s == "experiments":
                 fig_experiments(study, w, exp)

@@ -447,9 +447,9 @@ def select_studies(study: Study, experiments: pd.DataFrame | None = None) -> lis
         out.append("sweep")
     if not {"resolution", "size", "ucs_y"} & set(out):
         out.append("energy")
-    from .breakage import has_impacts, has_jk, has_liberation, has_tavares
+    from .breakage import has_impacts, has_jk, has_liberation, has_sieve, has_tavares
 
-    for name, has in (("jk", has_jk), ("tavares", has_tavares),
+    for name, has in (("sieve", has_sieve), ("jk", has_jk), ("tavares", has_tavares),
                       ("liberation", has_liberation), ("impacts", has_impacts)):
         if has(study):
             out.append(name)

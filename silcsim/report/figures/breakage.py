@@ -251,3 +251,94 @@ def fig_impacts(study: Study, w: _Writer, most: int = 12):
           "stiffness of each impact's loading branch relative to the first; a cross marks "
           "the impact that broke the specimen (largest fragment below "
           "analysis.broken_mass_fraction).")
+
+
+T_NS = (2, 4, 10, 25, 50, 75)
+
+
+def has_sieve(study: Study) -> bool:
+    return "t10_pct" in study.done and bool(
+        pd.to_numeric(study.done["t10_pct"], errors="coerce").notna().any())
+
+
+def fig_sieve(study: Study, w: _Writer):
+    """The size distribution a comminution engineer looks at first: cumulative % passing
+    against sieve size (log) of the median-force run of each sweep point, its t10 point
+    marked; beside it the t-family (t2 ... t75 against t10) of every run."""
+    from .base import _log_ticks, read_sieve
+    from .ch4_single import _picture_groups
+
+    groups = _picture_groups(study)
+    fig, axes = _figure(1, 2, figsize=(9.6, 4.0))
+    ax, axt = axes[0, 0], axes[0, 1]
+    colors = _colors(max(len(groups), 1))
+    rows, drawn = [], 0
+    for i, (lab, row) in enumerate(groups):
+        sv = read_sieve(row.get("out_dir", "")) if "out_dir" in row else None
+        if sv is None or not {"sieve_mm", "pct_passing"} <= set(sv.columns):
+            continue
+        sv = sv.sort_values("sieve_mm")
+        x, y = sv["sieve_mm"].to_numpy(float), sv["pct_passing"].to_numpy(float)
+        c = colors[i % len(colors)]
+        ax.plot(x, y, marker=MARKERS[i % len(MARKERS)], ms=2.5, lw=1.2, color=c,
+                label=lab or "median-force specimen")
+        s10, t10 = float(row.get("t10_sieve_mm", np.nan)), float(row.get("t10_pct", np.nan))
+        if np.isfinite(s10) and np.isfinite(t10):
+            ax.plot([s10], [t10], "s", ms=7, mfc="none", mec=c, mew=1.6)
+        drawn += 1
+        rows += [{"group": lab, "job_id": row.get("job_id"), "sieve_mm": a,
+                  "pct_passing": b} for a, b in zip(x, y)]
+    if not drawn:
+        w.skipped.append("sieve curve: no sieve.parquet in the representative runs")
+        return
+    d0 = pd.to_numeric(study.done.get("initial_size_mm"), errors="coerce").median()
+    if np.isfinite(d0):
+        ax.axvline(d0 / 10, color="0.5", lw=0.8, ls=":")
+        ax.text(d0 / 10, 101, " d0/10 (t10)", fontsize=7, color="0.4", va="bottom")
+    pos = [r["sieve_mm"] for r in rows if r["pct_passing"] > 0]
+    full = [r["sieve_mm"] for r in rows if r["pct_passing"] >= 99.999]
+    lo = min(pos) / 1.5 if pos else 0.1
+    hi = (min(full) * 1.5) if full else max(r["sieve_mm"] for r in rows)
+    ax.set_xscale("log")
+    ax.set_xlim(lo, max(hi, d0 if np.isfinite(d0) else hi))
+    _log_ticks(ax)
+    ax.set_ylim(0, 105)
+    ax.set_xlabel("Sieve aperture (mm)")
+    ax.set_ylabel("Cumulative passing (% of mass)")
+    _legend(ax, drawn)
+    # the t-family of every run
+    d = study.done
+    t10 = pd.to_numeric(d["t10_pct"], errors="coerce").to_numpy(float)
+    markers = iter(MARKERS)
+    for k, n in enumerate(T_NS):
+        col = f"t{n}_pct"
+        if n == 10 or col not in d:
+            continue
+        tn = pd.to_numeric(d[col], errors="coerce").to_numpy(float)
+        ok = np.isfinite(t10) & np.isfinite(tn)
+        if not ok.any():
+            continue
+        res = d[f"t{n}_resolved"].astype(bool).to_numpy() if f"t{n}_resolved" in d \
+            else np.ones(len(d), bool)
+        c = _colors(len(T_NS))[k]
+        m = next(markers)
+        axt.plot(t10[ok & res], tn[ok & res], m, ms=4, color=c, label=f"t{n}")
+        axt.plot(t10[ok & ~res], tn[ok & ~res], m, ms=4, mfc="none", color=c)
+        for jid, a, b, rr in zip(d.get("job_id", [None] * len(d)), t10, tn, res):
+            if np.isfinite(a) and np.isfinite(b):
+                rows.append({"group": "t-family", "job_id": jid, "n": n, "t10_pct": a,
+                             "tn_pct": b, "resolved": bool(rr)})
+    axt.plot([0, 100], [0, 100], color="0.6", lw=0.7, ls="--")
+    axt.set_xlim(0, max(5.0, float(np.nanmax(t10)) * 1.3) if np.isfinite(t10).any() else 100)
+    axt.set_ylim(0, 100)
+    axt.set_xlabel("t10 (%)")
+    axt.set_ylabel("tn (% passing 1/n of the initial size)")
+    axt.legend(fontsize=7, frameon=False, loc="upper left", ncol=2)
+    _title(fig, "Fragment size distribution and the t-family")
+    w.add(fig, pd.DataFrame(rows), "sieve_curve_t_family", "Fig. 7.10",
+          "Fragment size distribution (sieve curve) and the t-family",
+          "Left: cumulative mass passing the thesis sieve series (fragments by equivalent "
+          "diameter) for the median-force run of each sweep point; the square marks t10, "
+          "the share passing a tenth of the specimen's equivalent diameter d0. Right: "
+          "t2, t4, t25, t50, t75 against t10 of every run (hollow: sieve finer than the "
+          "largest sphere, so a lower bound set by the packing).")

@@ -188,15 +188,16 @@ def fig_single(study: Study, w: _Writer):
         panels.append("energy")
     fig, axes = _figure(len(panels), 1, figsize=(6.4, 2.2 + 1.9 * len(panels)), sharex=True)
     axes = axes[:, 0]
-    t_end_frac = np.nan
-    if bb is not None and np.isfinite(bb).any() and np.nanmax(bb) > 0:
-        reach = np.flatnonzero(bb >= 0.95 * np.nanmax(bb))
-        if reach.size:
-            t_end_frac = float(t[reach[0]])
+    t_end_frac = _fracture_end(t, bb, ip, row)
     sel = _thin(len(t), keep=[ip])
     ts_, fs_ = t[sel], filt[sel]
     data = {"time_ms": ts_, "rod_force_filtered_kN": fs_ / 1e3}
+    # zone A: the ball's free flight before the record starts is not integrated (its
+    # path is known in closed form): no force, no broken bonds, no energy - drawn so
+    t_a = t_c - max(0.1 * (t[ip] - t_c), t_c - t[0])
     ax = axes[0]
+    for a in axes:
+        a.plot([t_a, t[0]], [0.0, 0.0], color="0.45", lw=1.0, ls=(0, (2, 2)))
     ax.plot(ts_, fs_ / 1e3, color="#c0392b", lw=1.4)
     ax.set_ylabel("Force (kN)")
     j = 1
@@ -218,14 +219,14 @@ def fig_single(study: Study, w: _Writer):
         ax.set_ylabel("Energy (mJ)")
         ax.legend(fontsize=7.5, frameon=False, loc="upper left")
     axes[-1].set_xlabel("Time (ms)")
-    bounds = [t[0], t_c, t[ip], t_end_frac if np.isfinite(t_end_frac) else np.nan, t[-1]]
+    bounds = [t_a, t_c, t[ip], t_end_frac if np.isfinite(t_end_frac) else np.nan, t[-1]]
     for ax in axes:
         for b in bounds[1:4]:
             if np.isfinite(b):
                 ax.axvline(b, color="0.5", lw=0.7, ls="--")
     zones = [("A", bounds[0], bounds[1]), ("B", bounds[1], bounds[2]),
              ("C", bounds[2], bounds[3]), ("D", bounds[3], bounds[4])]
-    span = t[-1] - t[0] if len(t) > 1 else 1.0
+    span = t[-1] - t_a if len(t) > 1 else 1.0
     for zi, (zname, a, b) in enumerate(zones):
         if not (np.isfinite(a) and np.isfinite(b) and b > a):
             continue
@@ -238,12 +239,32 @@ def fig_single(study: Study, w: _Writer):
                      ha="center" if (b - a) > 0.04 * span else "left", va="top",
                      fontsize=9, fontweight="bold", color="0.3")
     _title(fig, "Force, broken bonds and energies during the impact", who)
-    cap = ("Time zones: A before contact, B from first contact to the force peak (damage), "
-           "C from the peak until 95 % of the final broken bonds (fracture), D after "
+    cap = ("Time zones: A before contact (dashed: the ball's free flight, not integrated, "
+           "with no force, broken bond or energy), B from first contact to the force peak "
+           "(damage), C from the peak until bonds stop breaking at the rate of the fracture "
+           "(run.stop_rate_fraction of the peak rate per run.stop_rate_window), D after "
            f"(post-fracture). Contact at {t_c:.3g} ms, peak at {t[ip]:.3g} ms"
            + (f", fracture over at {t_end_frac:.3g} ms." if np.isfinite(t_end_frac) else "."))
     w.add(fig, pd.DataFrame(data), "fig4.4_force_bonds_energy_time", "Fig. 4.4",
           "Force, % broken bonds and energies against time", cap)
+
+
+def _fracture_end(t, broken_pct, ip: int, row) -> float:
+    """The end of zone C: the first time after the peak at which the bonds broken per
+    stop-rule window are down to run.stop_rate_fraction of the most in any window (the
+    adaptive stop's measure of 'the fracture is over'), NaN when they never are."""
+    from ...analysis import breaking_rate
+
+    if broken_pct is None or not np.isfinite(broken_pct).any() or np.nanmax(broken_pct) <= 0:
+        return np.nan
+    window = float(row.get("config.run.stop_rate_window", np.nan))
+    frac = float(row.get("config.run.stop_rate_fraction", np.nan))
+    window = window if np.isfinite(window) else DEFAULTS["run"]["stop_rate_window"]
+    frac = frac if np.isfinite(frac) else DEFAULTS["run"]["stop_rate_fraction"]
+    rate = breaking_rate(t, np.nan_to_num(broken_pct), window)
+    after = np.flatnonzero((np.arange(len(t)) > ip) & (rate <= frac * np.nanmax(rate))
+                           & (rate < np.maximum.accumulate(rate)))
+    return float(t[after[0]]) if after.size else np.nan
 
 
 def _picture_groups(study: Study, most: int = 6):
@@ -336,11 +357,24 @@ def fig_pictures(study: Study, w: _Writer):
                          "output.snapshot_times, e.g. [0.005 ms, 0.02 ms, 0.05 ms])")
         return
     vmax = max(float(np.nanpercentile(s["particle_von_mises_MPa"], 99)) for s in snaps)
-    fig, axes = _panels(len(snaps))
+    ncol = min(len(snaps), 3)
+    nrow = (len(snaps) + ncol - 1) // ncol
+    if len(snaps) == 4:
+        ncol = nrow = 2
+    fig, grid = _figure(nrow, ncol, figsize=(3.3 * ncol + 0.8, 3.2 * nrow + 0.5))
+    axes = list(grid.flat)
+    for ax in axes[len(snaps):]:
+        ax.set_visible(False)
+    axes = axes[:len(snaps)]
+    normal = pic.section_axis(row.get("config.specimen.axis"))
+    ball_r = float(row.get("config.ball.radius", np.nan))
+    ball_at = _ball_heights(row)
     rows = []
     for ax, s in zip(axes, snaps):
-        sc = pic.draw_stress(ax, s, vmax)
         t = float(s["time_after_contact_ms"])
+        step = int(s["step"]) if "step" in s else None
+        sc = pic.draw_stress_section(ax, s, vmax, normal, ball_at(step),
+                                     ball_r if np.isfinite(ball_r) else None)
         ax.set_title(f"{t:.3g} ms after contact", fontsize=8)
         vm = s["particle_von_mises_MPa"]
         rows.append({"job_id": row.get("job_id"), "time_after_contact_ms": t,
@@ -351,7 +385,28 @@ def fig_pictures(study: Study, w: _Writer):
     _title(fig, "Stress in the specimen during the impact")
     w.add(fig, pd.DataFrame(rows), "fig4.5-4.9_stress_snapshots", "Figs 4.5-4.9",
           "Stress in the specimen during the impact",
-          "Spheres coloured by the von Mises stress of their voxel (Eq. 4.6, up to 100 "
-          f"spheres per voxel) at the stored snapshot times of {_who(row)}.")
+          "A section through the impact point, across the specimen: each sphere the "
+          "mid-plane cuts is drawn as its cut disc, coloured by the von Mises stress of its "
+          "voxel (Eq. 4.6, up to 100 spheres per voxel); the ball above, the rod below; "
+          f"the stored snapshot times of {_who(row)}.")
+
+
+def _ball_heights(row):
+    """step -> the ball centre's height then (the run's time series), or None."""
+    from pathlib import Path
+
+    p = Path(str(row.get("out_dir", ""))) / "timeseries.parquet"
+    try:
+        ts = pd.read_parquet(p, columns=["step", "ball_y_mm"])
+    except (OSError, ValueError, KeyError):
+        return lambda step: None
+    steps, ys = ts["step"].to_numpy(), ts["ball_y_mm"].to_numpy(float)
+
+    def at(step):
+        if step is None or not len(steps):
+            return None
+        k = int(np.clip(np.searchsorted(steps, step), 0, len(steps) - 1))
+        return float(ys[k])
+    return at
 
 
