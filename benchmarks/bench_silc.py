@@ -42,6 +42,7 @@ GEO = ROOT / "tests" / "data" / "esys" / "silc_r064.geo"
 CONFIG = ROOT / "configs" / "esys-reference.yaml"
 ESYS_SCRIPT = HERE / "esys_silc" / "esys_silc_sim.py"
 MPIRUN = "/usr/bin/mpirun"      # Open MPI: the MPI ESyS is built against
+ESYS_WINDOW_MS = 0.35           # ESyS runs to analytic contact + 0.35 ms
 
 
 def silcsim_config(geo: Path, r_min: float, r_max: float, stop: str, threads: int):
@@ -81,14 +82,21 @@ def run_silcsim(cfg, out: Path):
     return row, wall
 
 
+def esys_whole_test_steps(row) -> int:
+    """ESyS's whole test: from the ball's release to analytic contact + 0.35 ms (the
+    thesis scripts' fixed window), whatever silcsim's own stop."""
+    return int(row["contact_step"]) + int(math.ceil(ESYS_WINDOW_MS / float(row["dt_ms"])))
+
+
 def run_esys(cfg, row, geo: Path, r_min: float, r_max: float, folder: Path,
              max_steps: int = 0):
     from silcsim.specimen.geo import read_geo
     m, b = cfg["material"], cfg["ball"]
     s = read_geo(geo)
-    # the ball starts `gap` above the highest sphere surface (SPEC 3.5), as in silcsim
+    # the ball starts `gap` above the highest sphere surface, as in silcsim
     ball_y0 = float((s.positions[:, 1] + s.radii).max()) + b["radius"] + b["gap"]
-    steps = int(row["steps"]) if max_steps <= 0 else min(int(row["steps"]), max_steps)
+    whole = esys_whole_test_steps(row)
+    steps = whole if max_steps <= 0 else min(whole, max_steps)
     case = dict(geo=str(geo), steps=steps, dt=float(row["dt_ms"]),
                 r_min=r_min, r_max=r_max, skin=cfg["run"]["skin_factor"] * r_min,
                 density=m["density"], youngs_modulus=m["youngs_modulus"],
@@ -126,6 +134,10 @@ def main(argv=None):
     ap.add_argument("--esys", action="store_true", help="also run ESyS-Particle (side by side)")
     ap.add_argument("--resolution", type=float, default=None,
                     help="pack a silcsim cylinder at this Rmax/L instead of the shared one")
+    ap.add_argument("--geo", type=Path, default=None,
+                    help="an ESyS .geo specimen instead of the shared one (with --r-max)")
+    ap.add_argument("--r-max", type=float, default=None,
+                    help="the generator's nominal Rmax of --geo (Rmin = Rmax/4)")
     ap.add_argument("--stop", choices=("fixed", "adaptive"), default="fixed",
                     help="fixed: 0.35 ms after contact, as ESyS ran; adaptive: silcsim's "
                          "default stop rule")
@@ -145,7 +157,11 @@ def main(argv=None):
                  "esys-particle)")
     folder = Path(tempfile.mkdtemp(prefix="bench_silc_")) if a.keep is None else a.keep
     folder.mkdir(parents=True, exist_ok=True)
-    if a.resolution:
+    if a.geo is not None:
+        if not a.r_max:
+            sys.exit("error: --geo needs --r-max (the generator's nominal Rmax)")
+        geo, r_min, r_max = a.geo.resolve(), a.r_max / 4.0, a.r_max
+    elif a.resolution:
         geo, r_min, r_max = pack_geo(a.resolution, folder)
     else:
         geo, r_min, r_max = GEO, 0.16, 0.64
@@ -171,6 +187,9 @@ def main(argv=None):
                silcsim_peak_rod_force_N=float(row["raw_peak_force_N"]),
                broken_bonds_end_pct=float(row["broken_bonds_end_pct"]),
                free_flight_share=1.0 - integrated / steps,
+               stop_reason=row.get("stop_reason"),
+               silcsim_stop_after_contact_ms=float(row["time_end_ms"])
+               - float(row["time_contact_analytic_ms"]),
                omp_wait_policy=os.environ.get("OMP_WAIT_POLICY"),
                gomp_spincount=os.environ.get("GOMP_SPINCOUNT"))
     if a.esys:
@@ -180,15 +199,17 @@ def main(argv=None):
         if len(esys_runs) > 1:
             out.update(rounds_silcsim_wall_s=walls, rounds_esys_wall_s=[e[0] for e in esys_runs],
                        rounds_ratio=[e[0] / w for e, w in zip(esys_runs, walls)])
-        esteps = steps if a.esys_steps <= 0 else min(steps, a.esys_steps)
+        etotal = esys_whole_test_steps(row)
+        out.update(esys_whole_test_steps=etotal)
+        esteps = etotal if a.esys_steps <= 0 else min(etotal, a.esys_steps)
         rate = n * esteps / einner
         per_step = (n * integrated / float(row["wall_time_s"])) / rate
-        if esteps == steps:
+        if esteps == etotal:
             out.update(esys_wall_s=ewall, esys_run_wall_s=einner,
                        esys_particle_steps_per_s=rate, esys_peak_rod_force_N=epeak,
                        ratio=ewall / wall, ratio_per_step=per_step)
         else:   # its first esteps steps timed; the whole test at that rate (an estimate)
-            est = einner * steps / esteps
+            est = einner * etotal / esteps
             out.update(esys_steps_timed=esteps, esys_run_wall_s=einner,
                        esys_particle_steps_per_s=rate, esys_estimated_wall_s=est,
                        ratio_estimated=est / wall, ratio_per_step=per_step)
