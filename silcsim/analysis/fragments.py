@@ -1,4 +1,4 @@
-"""Fragments, size distributions and fracture surface area (SPEC sections 4-5, thesis 7.1).
+"""Fragments, size distributions and fracture surface area (docs/model.md §8-9, thesis 7.1).
 
 A fragment is a connected component of the graph whose vertices are the particles and
 whose edges are the intact bonds; a particle with no intact bond is a fragment of its own.

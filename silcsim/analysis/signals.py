@@ -1,4 +1,4 @@
-"""Fracture measures from the recorded SILC time series (SPEC section 5, thesis ch. 4).
+"""Fracture measures from the recorded SILC time series (docs/model.md §9, thesis ch. 4).
 
 Internal units throughout: time ms, force N, length mm, energy mJ (= N mm), mass g,
 specific energy mJ/g (= J/kg), frequency kHz (= 1/ms).
@@ -351,7 +351,7 @@ def silc_measures(ts, specimen_mass_g: float, n_bonds_initial: int, dt_ms: float
                   stiffness_range: tuple[float, float] = (0.1, 0.5),
                   contact_threshold_N: float = 0.0,
                   collapse_fraction: float | None = None) -> dict:
-    """All per-run fracture measures of SPEC section 5 from one recorded time series.
+    """All per-run fracture measures of docs/model.md §9 from one recorded time series.
 
     ``ts`` is a DataFrame with (any of) the columns ``time_ms, rod_force_N, ball_force_N,
     ball_y_mm, intact_bonds, kinetic_energy_mJ, rotational_energy_mJ, bond_energy_mJ,

@@ -82,7 +82,7 @@ def voxel_stress(positions, radii, pair_i, pair_j, force_on_i, contact_points=No
     positions (N,3), radii (N,); ``pair_i``, ``pair_j`` (K,) the particles of each
     interaction (bonds and frictional contacts alike); ``force_on_i`` (K,3) the force the
     interaction exerts on particle i (particle j feels the opposite); ``contact_points``
-    (K,3), by default the SPEC 3.2 point c = x_j + r_j/(r_i + r_j) (x_i - x_j).  An entry
+    (K,3), by default the docs/model.md §3 point c = x_j + r_j/(r_i + r_j) (x_i - x_j).  An entry
     with ``pair_j < 0`` is a contact of particle i with an external body (rod, ball) and
     needs its contact point given.
 

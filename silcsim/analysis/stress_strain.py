@@ -1,4 +1,4 @@
-"""Elastic constants and strength from a stress-strain record (SPEC 6, thesis ch. 3)."""
+"""Elastic constants and strength from a stress-strain record (docs/model.md §11, thesis ch. 3)."""
 from __future__ import annotations
 
 import numpy as np

@@ -195,7 +195,7 @@ SCHEMA: tuple[Field, ...] = (
     F("rod.contact", "bool", True, "the other spheres meet the rod through a repulsive "
       "contact of the same stiffness (ESyS had none: false)"),
     F("rod.esys_rebond", "bool", False, "ESyS behaviour: re-pick the glued set among tagged "
-      "spheres at every neighbour-list rebuild (SPEC 3.4); for comparisons with ESyS"),
+      "spheres at every neighbour-list rebuild (docs/model.md §5); for comparisons with ESyS"),
     # ---- ball
     F("ball.mode", "enum", "kinematic", "kinematic: moved at constant speed (as in the "
       "thesis); dynamic: a free rigid ball of the given mass under gravity and contact forces",

@@ -1,4 +1,4 @@
-"""silcsim.engine: the ESyS-compatible bonded-particle DEM core (SPEC 3)."""
+"""silcsim.engine: the ESyS-compatible bonded-particle DEM core (docs/model.md §2-7)."""
 from .bonds import bond_constants, bond_failure_criterion, bond_strain_energy, brittle_beam_bond
 from .contacts import frictional_contact
 from .heap import keep_freed_memory

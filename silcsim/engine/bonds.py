@@ -1,4 +1,4 @@
-"""Brittle-beam bonds (SPEC 3.2), the ESyS-Particle rotational bonded interaction.
+"""Brittle-beam bonds (docs/model.md §3), the ESyS-Particle rotational bonded interaction.
 
 One function per equation group: `beam_constants` (the constants of a bond), `brittle_beam_bond`
 (forces and moments of one bond), `bond_failure_criterion`, `bond_strain_energy`,
@@ -35,7 +35,7 @@ def material_rows(youngs, poisson, cohesion, tan_angle) -> np.ndarray:
 
 @njit(cache=True, inline="always", error_model="numpy")
 def beam_constants(D0, D1, D2, r1, r2, Y, G, C, CT):
-    """The constants of one bond (SPEC 3.2) from its creation vector D, radii and material:
+    """The constants of one bond (docs/model.md §3) from its creation vector D, radii and material:
     Rb = |D|/2, A = pi Rb^2, I = A Rb^2/4, J = A Rb^2/2, L = |D|; kr = Y A/L, ks = G A/L,
     kb = Y I/L, kt = G J/L; Fn_max = A C/tan, Fs_max = A C, Mb_max = I C/(tan Rb),
     Mt_max = J C/Rb; L0 = r1 + r2 and the lever fractions r1/L0, r2/L0. Evaluated per
@@ -132,7 +132,7 @@ def _axes_from_z(u0, u1, u2):
 @njit(cache=True)
 def bond_axes(u):
     """The bond-local axes x', y', z' in body frame 1 for the bond direction u: the
-    columns of R(qm), qm = shortest_arc_from_z(u) (SPEC 3.2; near -z from qm itself)."""
+    columns of R(qm), qm = shortest_arc_from_z(u) (docs/model.md §3; near -z from qm itself)."""
     if 1.0 + u[2] > FRAME_MIN:
         a00, a01, a02, a10, a11, a12, a20, a21, a22 = _axes_from_z(u[0], u[1], u[2])
     else:
@@ -145,18 +145,19 @@ def bond_axes(u):
 
 @njit(cache=True)
 def brittle_beam_bond(x1, x2, q1, q2, D, kr, ks, kb, kt, l0, lever1, lever2):
-    """Forces and moments of one brittle beam (SPEC 3.2), world frame.
+    """Forces and moments of one brittle beam (docs/model.md §3), world frame.
 
     Returns (F, M1, M2, fn, fs, mt, mb): +F and M1 act on particle 1, -F and M2 on 2;
     fn is the signed normal force (tension > 0), fs, mt, mb the shear force, twisting
     and bending moment magnitudes used by the failure criterion.
 
-    The SPEC's expressions, rearranged where they would divide or take a root that
-    cancels (equal to round-off): q_loc = qm^-1 q_rel qm is (w, R(qm)^T v) for q_rel =
-    (w, v), with the axes of qm in closed form (bond_axes); for the small angles of an
-    intact specimen the angles are exact series (which also removes acos's ~1.5e-8 rad
-    round-off floor near straight bonds): gamma/|r x D| = atan(t)/t / (r.D) with
-    t = |r x D|/(r.D), so F_st and M_st follow from r x D without normalising it, and
+    The model's expressions (docs/model.md §3), rearranged where they would divide or
+    take a root that cancels (equal to round-off): q_loc = qm^-1 q_rel qm is
+    (w, R(qm)^T v) for q_rel = (w, v), with the axes of qm in closed form (bond_axes);
+    for the small angles of an intact specimen the angles are exact series (which also
+    removes acos's ~1.5e-8 rad round-off floor near straight bonds):
+    gamma/|r x D| = atan(t)/t / (r.D) with t = |r x D|/(r.D), so F_st and M_st follow
+    from r x D without normalising it, and
     theta (cos phi, sin phi) = 2 asin(s)/s (x z + w y, y z - w x)/sqrt(w^2 + z^2) with
     s^2 = x^2 + y^2 and w^2 + z^2 = 1 - s^2 (|q_loc| = 1 to round-off).
     """
@@ -284,8 +285,8 @@ def bond_strain_energy(fn, fs, mt, mb, kr, ks, kb, kt):
 def criterion_and_energies(fn, fs, mt, mb, D0, D1, D2, inv_Y, inv_G, inv_C, inv_CT):
     """bond_failure_criterion, bond_strain_energy and mb^2/2kb of a bond with creation
     vector D, multiplied out over beam_constants so that they take no division (the
-    kernels' form; equal to the SPEC forms to round-off): with L = |D|, 1/Rb = 2/L and
-    1/A = 4/(pi L^2),
+    kernels' form; equal to the forms of docs/model.md §3.5 to round-off): with L = |D|,
+    1/Rb = 2/L and 1/A = 4/(pi L^2),
     n + s = (1/A) [(fn + 4 mb/Rb) tan/C + (fs + 2 mt/Rb)/C],
     energy = (L/2A) [(fn^2 + 4 mb^2/Rb^2)/Y + (fs^2 + 2 mt^2/Rb^2)/G],
     mb^2/2kb = (2 L/A) mb^2/(Y Rb^2). inv_*: the material's reciprocals."""
@@ -652,7 +653,7 @@ def plan_parts(ids, nparts, ptr, idx, gather, plan):
 @njit(cache=True, parallel=True, error_model="numpy")
 def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy, bbend,
                 record, fields, owner, me, epart, bounds, gather, Fp, Mp):
-    """Forces, moments and failure criteria of the bonds `ids` (SPEC 3.2); bonds whose
+    """Forces, moments and failure criteria of the bonds `ids` (docs/model.md §3); bonds whose
     criterion exceeds 1 are marked BOND_FAILING (removed at the start of the next step).
 
     With `bounds` (part_bounds: len(bounds) - 1 parts of whole blocks, one thread

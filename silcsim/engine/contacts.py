@@ -1,4 +1,5 @@
-"""Frictional contacts between unbonded spheres (SPEC 3.3), ESyS RotFriction as in its binary."""
+"""Frictional contacts between unbonded spheres (docs/model.md §4), ESyS RotFriction as in
+its binary."""
 import math
 
 import numpy as np

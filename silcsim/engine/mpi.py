@@ -1,4 +1,4 @@
-"""Spatial domain decomposition over MPI ranks (SPEC 8): one simulation on several processes.
+"""Spatial domain decomposition over MPI ranks (docs/mpi.md): one simulation on several processes.
 
     sim = distribute(Simulation(...), axes="x")   # unchanged when not under mpiexec
     sim.run(n)                                     # collective: every rank calls it

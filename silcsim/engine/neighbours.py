@@ -1,4 +1,4 @@
-"""Neighbour search (SPEC 3.6): cell grid + Verlet skin, O(N), deterministic. The one
+"""Neighbour search (docs/model.md §7): cell grid + Verlet skin, O(N), deterministic. The one
 home of the project's cell grids: the engine's static grid (also used for the packer's
 bonds, `pairs_within_gap`) and the packer's incremental grid (`cell_of`, `linked_insert`).
 

@@ -79,7 +79,7 @@ class Material:
 
 @dataclass
 class Rod:
-    """The rod plane y = 0 (SPEC 3.4). stiffness: k_i = stiffness * pi * r_i (= kw*Y)."""
+    """The rod plane y = 0 (docs/model.md §5). stiffness: k_i = stiffness * pi * r_i (= kw*Y)."""
     stiffness: float
     bond_distance: float            # mm: centres within it at t=0 are glued
     contact: bool = True            # repulsive plane for the others
@@ -89,7 +89,7 @@ class Rod:
 
 @dataclass
 class Platens:
-    """Two platens for uniaxial compression / direct tension (SPEC 6): particles whose
+    """Two platens for uniaxial compression / direct tension (docs/model.md §11): particles whose
     centre lies within `band` of the specimen's bottom (top) are glued, normal direction
     only, to the bottom (top) platen with k_i = stiffness * pi * r_i. The platens move
     apart (tension) or together (compression) at a relative `speed` reached linearly over
@@ -104,7 +104,8 @@ class Platens:
 
 @dataclass
 class Ball:
-    """The spherical impactor (SPEC 3.5). stiffness: k_i = stiffness * pi * r_i (= ksb*Y)."""
+    """The spherical impactor (docs/model.md §6). stiffness: k_i = stiffness * pi * r_i
+    (= ksb*Y)."""
     radius: float
     centre: tuple
     stiffness: float
@@ -122,7 +123,7 @@ def time_step(density, r_min, r_max, youngs_modulus, dt_factor=0.2):
 
 def make_particles(positions, radii, density, masses, velocities, angular_velocities,
                    orientations, tags) -> Particles:
-    """The particle arrays (SPEC 3.1): masses from the density unless given, I = 2/5 m r^2,
+    """The particle arrays (docs/model.md §2): masses from the density unless given, I = 2/5 m r^2,
     at rest with unit orientation unless given."""
     x = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3).copy()
     r = np.ascontiguousarray(radii, dtype=np.float64).ravel().copy()
@@ -146,7 +147,7 @@ def make_particles(positions, radii, density, masses, velocities, angular_veloci
 
 
 def make_bonds(P: Particles, bonds, bond_material, materials, rotated: bool):
-    """The bond arrays (SPEC 3.2), created from the current configuration (D in body
+    """The bond arrays (docs/model.md §3), created from the current configuration (D in body
     frame 1 = world at q = 1), with each bond's material index and one row per material
     (the constants follow from these, bonds.beam_constants); returns (Bonds, bond_material)."""
     x, q, n = P.x, P.q, len(P.r)
@@ -176,7 +177,7 @@ def make_bonds(P: Particles, bonds, bond_material, materials, rotated: bool):
 
 
 def make_walls(x, r, rod: Rod | None, ball: Ball | None, platens: Platens | None):
-    """The rod (SPEC 3.4) or the platens, and the ball (SPEC 3.5): per-sphere spring
+    """The rod (docs/model.md §5) or the platens, and the ball (docs/model.md §6): per-sphere spring
     constants and glued sets; returns (Walls, ball state, ball mode)."""
     n = len(r)
     rod_k = np.zeros(n)
@@ -245,7 +246,7 @@ def make_parameters(dt, gravity, skin, rmax, cm: Material, ke_limit, rod, ball, 
 
 
 class Simulation:
-    """Bonded-particle DEM simulation (SPEC 3) built from arrays.
+    """Bonded-particle DEM simulation (docs/model.md §2-7) built from arrays.
 
     positions (N,3) mm, radii (N,) mm, density g/mm^3 (or masses), bonds (M,2) index
     pairs, bond_material (M,) indices into `materials`; contacts use `materials[0]` (or
@@ -472,7 +473,7 @@ class Simulation:
         return self.records()[:, k]
 
     def series(self) -> pd.DataFrame:
-        """The recorded per-step series (SPEC 5), units in the column names."""
+        """The recorded per-step series (docs/model.md §9), units in the column names."""
         df = pd.DataFrame(self.records(), columns=list(self.channels))
         df["step"] = df["step"].astype(np.int64)
         df["intact_bonds"] = df["intact_bonds"].astype(np.int64)

@@ -51,7 +51,7 @@ class Contacts(NamedTuple):
     idx: np.ndarray
     side: np.ndarray
     x_build: np.ndarray  # (N,3) each particle's position when its pairs were last searched
-    x_ref: np.ndarray    # (N,3) positions at the last rebuild (its trigger: SPEC 3.6)
+    x_ref: np.ndarray    # (N,3) positions at the last rebuild (its trigger: docs/model.md §7)
 
 
 class Walls(NamedTuple):

@@ -1,4 +1,4 @@
-"""The time step (SPEC 3.1 order, as ESyS), written once for the serial and the MPI run.
+"""The time step (docs/model.md §2 order, as ESyS), written once for the serial and the MPI run.
 
 A step is three stages. The serial `advance` runs them back to back in one compiled loop
 over all particles; silcsim.engine.mpi runs the same functions over a rank's own
@@ -221,7 +221,7 @@ def intact_bonds(B, bond_ids):
 @njit(cache=True, parallel=True)
 def remove_failed_bonds(k, B, bond_ids, owner, me):
     """Bonds whose criterion exceeded 1 in the previous step are removed at the start of
-    step k (SPEC 3.2), their rows zeroed. Returns (how many of them have their first
+    step k (docs/model.md §3), their rows zeroed. Returns (how many of them have their first
     particle owned by `me`, how many there were)."""
     nb = len(bond_ids)
     nch = (nb + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
@@ -450,7 +450,7 @@ def refresh_contacts(x, v, r, skin, rmax, ahead, B, C, delay, k_join, full):
 @njit(cache=True)
 def list_event(k, istate, C, x, ids):
     """The start of a list update at step k: a rebuild when a particle moved skin/2 from
-    x_ref (SPEC 3.6's trigger: x_ref = x for the particles `ids`, the pairs of the bonds
+    x_ref (docs/model.md §7's trigger: x_ref = x for the particles `ids`, the pairs of the bonds
     broken so far join the contacts, the rod glue is re-picked) or else a refresh (a
     particle moved skin/2 from its own x_build). Returns whether it is a rebuild."""
     rebuild = istate[IS_REBUILD] != 0
@@ -471,7 +471,7 @@ def list_event(k, istate, C, x, ids):
 
 @njit(cache=True)
 def pick_rod_bonded(x, ids, tagged, band, bonded):
-    """ESyS re-pick (SPEC 3.4 esys_rebond): tagged particles whose centre is within band."""
+    """ESyS re-pick (docs/model.md §5 esys_rebond): tagged particles whose centre is within band."""
     for s in range(len(ids)):
         i = ids[s]
         bonded[i] = 1 if (tagged[i] and x[i, 1] < band) else 0
@@ -503,7 +503,7 @@ def gather_loads(lo, hi, idx, side, load, live, fx, fy, fz, mx, my, mz):
 def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
                   use_contacts, rod_contact, d_bottom, d_top, direct, gather):
     """Gather the loads on particle i (its bonds, then its live contacts), add
-    rod, ball and gravity, integrate (SPEC 3.1). With `direct` the bond kernel has
+    rod, ball and gravity, integrate (docs/model.md §2). With `direct` the bond kernel has
     already summed the bonds into Fp[i], Mp[i], unless the particle is one to
     `gather` its rows (bond_forces). Returns its wall and ball terms (rod force and
     energy, ball force and energy, top platen force) and its kinetic, rotational and

@@ -53,7 +53,7 @@ def qconj(a):
 
 @njit(cache=True, inline="always")
 def rotation_matrix(w, x, y, z):
-    """R(q) of a unit quaternion q = (w, x, y, z) (body -> world), row by row (SPEC 3.2)."""
+    """R(q) of a unit quaternion q = (w, x, y, z) (body -> world), row by row (docs/model.md §3)."""
     return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
             2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x),
             2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
@@ -85,7 +85,7 @@ def qrotate_inv(q, v):
 
 @njit(cache=True)
 def shortest_arc_from_z(u):
-    """Unit quaternion rotating the z axis onto the unit vector u (SPEC 3.2 qm)."""
+    """Unit quaternion rotating the z axis onto the unit vector u (docs/model.md §3 qm)."""
     if u[0] == 0.0 and u[1] == 0.0 and u[2] < 0.0:
         return (0.0, 1.0, 0.0, 0.0)
     # (1 + z.u, z x u) normalised; z x u = (-uy, ux, 0)

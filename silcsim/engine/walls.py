@@ -1,4 +1,5 @@
-"""The rod plane (SPEC 3.4) and the spherical impactor (SPEC 3.5): per-particle forces."""
+"""The rod plane (docs/model.md §5) and the spherical impactor (docs/model.md §6):
+per-particle forces."""
 import math
 
 from numba import njit

@@ -1,4 +1,4 @@
-"""The virtual SILC test (SPEC 3.4-3.5, 5): a specimen on the rod, a steel ball from above.
+"""The virtual SILC test (docs/model.md §5, §6, §9): a specimen on the rod, a steel ball from above.
 
     summary = run_silc(cfg, out_dir)
 

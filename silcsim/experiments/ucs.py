@@ -1,4 +1,4 @@
-"""Virtual uniaxial compression (UCS) and direct tension tests (SPEC 6, thesis ch. 3).
+"""Virtual uniaxial compression (UCS) and direct tension tests (docs/model.md §11, thesis ch. 3).
 
 A cylinder standing along y: spheres within platens.bond_distance of each end are glued
 (normal direction only, k = rod.stiffness_factor x Yb x pi x r) to a platen; the platens

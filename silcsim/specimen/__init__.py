@@ -1,4 +1,4 @@
-"""silcsim.specimen: bonded sphere packings of the test specimens (SPEC 4).
+"""silcsim.specimen: bonded sphere packings of the test specimens (docs/model.md §8).
 
     build_specimen(spec_cfg)                 config block -> Specimen (pack, bond, tag,
                                              phases, cracks) or from_geo

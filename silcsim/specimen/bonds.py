@@ -1,4 +1,4 @@
-"""Bonds between touching spheres and the rod-band tag (SPEC 3.4, 4)."""
+"""Bonds between touching spheres and the rod-band tag (docs/model.md §5, §8)."""
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Pre-existing cracks by the micro-crack method (thesis 7.1; SPEC 4)."""
+"""Pre-existing cracks by the micro-crack method (thesis 7.1; docs/model.md §8)."""
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Two mineral phases by seed grains (thesis 7.2; SPEC 4)."""
+"""Two mineral phases by seed grains (thesis 7.2; docs/model.md §8)."""
 from __future__ import annotations
 
 import numpy as np

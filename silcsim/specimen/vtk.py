@@ -1,5 +1,5 @@
 """VTK XML UnstructuredGrid (.vtu) output for ParaView: particles as vertex cells, bonds
-as line cells (SPEC 4)."""
+as line cells (docs/model.md §8)."""
 from __future__ import annotations
 
 import base64
