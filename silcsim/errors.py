@@ -23,6 +23,7 @@ EXIT_FAILED_JOBS = 1       # a campaign (or run-job) finished, with failed jobs
 EXIT_USAGE = 2             # the command line itself is wrong (click)
 EXIT_INPUT = 3             # bad configuration, input file or output location
 EXIT_SIMULATION = 4        # a run could not continue (blow-up, dt too large)
+EXIT_INTERNAL = 5          # a bug in silcsim (an unexpected exception), one line too
 EXIT_RESUMABLE = 75        # stopped by SIGTERM/SIGUSR1 after a checkpoint: run it again
 EXIT_INTERRUPTED = 130     # Ctrl-C
 

@@ -117,7 +117,14 @@ def job_cost(cfg: dict, rate: float = RATE_PER_CORE) -> dict:
 def campaign_cost(jobs, rate: float = RATE_PER_CORE) -> dict:
     """The campaign's estimated core-hours in total and per job (min / max), with the
     spheres per job (min / max)."""
-    costs = [job_cost(j.config, rate) for j in jobs]
+    # repeats of a point differ only in their seeds: one estimate per point
+    per_point: dict = {}
+    costs = []
+    for j in jobs:
+        key = (j.point, getattr(j, "mpi_ranks", 1))
+        if key not in per_point:
+            per_point[key] = job_cost(j.config, rate)
+        costs.append(per_point[key])
     if not costs:
         return dict(jobs=0, core_hours=0.0, core_hours_min=0.0, core_hours_max=0.0,
                     n_particles_min=0, n_particles_max=0, rate=rate)

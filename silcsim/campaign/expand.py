@@ -18,6 +18,7 @@ import copy
 import difflib
 import itertools
 import json
+import math
 import os
 import re
 from collections.abc import Mapping
@@ -51,7 +52,11 @@ CAMPAIGN_KEYS: dict[str, str] = {
     "output": "results folder (relative to the working directory; default results/<name>)",
     "mpi_ranks": "MPI ranks per job (> 1: SLURM tasks launch through srun)",
     "slurm": "SLURM resources of `silcsim submit` (see SLURM_KEYS)",
+    "max_jobs": f"refuse a campaign of more jobs than this (default {100_000:,}): a "
+                "guard against a typo that multiplies a sweep",
 }
+
+MAX_JOBS = 100_000
 
 #: keys of the `slurm:` block: (type, description)
 SLURM_KEYS: dict[str, tuple[str, str]] = {
@@ -252,6 +257,17 @@ def load_campaign(source, *, output=None, overrides=()) -> Campaign:
     if "specimen.seed" in swept and repeats > 1:
         raise ConfigError(f"{pre}repeats: specimen.seed is swept, so the sweep gives the seeds; "
                           f"set repeats: 1")
+
+    limit = data.get("max_jobs", MAX_JOBS)
+    if isinstance(limit, bool) or not isinstance(limit, int) or limit < 1:
+        raise ConfigError(f"{pre}max_jobs: expected a whole number >= 1, got {limit!r}")
+    zlen = len(next(iter(zp.values()))) if zp else 1
+    points = sum(math.prod(len(v) for v in g.values()) for g in grids) * zlen
+    if points * repeats > limit:
+        raise ConfigError(f"{pre}grid: {points * repeats:,} jobs ({points:,} points x "
+                          f"{repeats:,} repeats) is more than max_jobs ({limit:,}); check "
+                          f"the sweep for a typo, or raise the limit with max_jobs: "
+                          f"{points * repeats} in the campaign")
 
     mpi = data.get("mpi_ranks", 1)
     if isinstance(mpi, bool) or not isinstance(mpi, int) or mpi < 1:
@@ -498,6 +514,16 @@ def _sweep_where(camp: Campaign, key: str) -> str:
     return "set"
 
 
+def _tree_copy(v):
+    """A copy of a resolved config (plain dicts, lists and scalars), ~4x faster than
+    copy.deepcopy: a campaign of 10^5 jobs copies one per job."""
+    if isinstance(v, dict):
+        return {k: _tree_copy(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_tree_copy(x) for x in v]
+    return v
+
+
 def expand(camp: Campaign) -> list[Job]:
     """All jobs of a campaign, each with its resolved configuration and stable id.
     A value that makes an invalid configuration raises a one-line ConfigError naming the
@@ -522,7 +548,7 @@ def expand(camp: Campaign) -> list[Job]:
             raise ConfigError(f"{pre}{where}: {msg}{shown}") from None
         seed0 = cfg["specimen"]["seed"]
         for r in range(camp.repeats):
-            c = copy.deepcopy(cfg) if camp.repeats > 1 else cfg
+            c = _tree_copy(cfg) if camp.repeats > 1 else cfg
             if not camp.seed_swept:
                 c["specimen"]["seed"] = seed0 + r
             jid = config_hash(c)

@@ -2,12 +2,13 @@
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 import click
 
 from .. import __version__
-from ..errors import EXIT_INPUT, SilcsimError, exit_code
+from ..errors import EXIT_INPUT, EXIT_INTERNAL, SilcsimError, exit_code
 
 # (module under silcsim.cli, click command attribute); each module only parses and calls
 _COMMANDS = [
@@ -37,6 +38,21 @@ class _Group(click.Group):
             click.echo(f"error: cannot use{where}: {e.strerror or e} (check the path and "
                        f"its permissions)", err=True)
             sys.exit(EXIT_INPUT)
+        except (click.ClickException, click.exceptions.Exit, click.exceptions.Abort,
+                KeyboardInterrupt, SystemExit):
+            raise
+        except MemoryError:
+            click.echo("error: out of memory (is the specimen or the campaign far larger "
+                       "than meant? check specimen.resolution and the sweep)", err=True)
+            sys.exit(EXIT_INPUT)
+        except Exception as e:  # noqa: BLE001 - never a traceback on the terminal
+            if os.environ.get("SILCSIM_DEBUG"):
+                raise
+            first = (str(e).splitlines() or [""])[0][:300]
+            click.echo(f"error: internal error {type(e).__name__}: {first} (a bug in "
+                       f"silcsim: please report it with the command; SILCSIM_DEBUG=1 shows "
+                       f"the traceback)", err=True)
+            sys.exit(EXIT_INTERNAL)
 
 
 @click.group(cls=_Group)

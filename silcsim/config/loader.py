@@ -51,20 +51,68 @@ _Loader.add_implicit_resolver(
     list("-+0123456789."))
 
 
-def _yaml_load(text: str, name: str):
+MAX_YAML_BYTES = 4_000_000      # a config or campaign is a few kB; 4 MB is not one
+MAX_YAML_DEPTH = 40             # nesting of mappings and lists (the schema uses 4)
+MAX_YAML_NODES = 200_000        # scalars, mappings and lists in one document
+MAX_YAML_ALIASES = 200          # *references to &anchors (expanded by merges and copies)
+
+
+def check_yaml_shape(text: str, name: str) -> None:
+    """Refuse, before building anything, a document too deep, too large or with too many
+    aliases to be a configuration (the parser's event stream: no recursion, bounded)."""
+    depth = nodes = aliases = 0
     loader = _Loader(text)
-    loader.name = name
     try:
+        while loader.check_event():
+            ev = loader.get_event()
+            if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+                depth += 1
+                nodes += 1
+                if depth > MAX_YAML_DEPTH:
+                    raise ConfigError(f"{name}:{ev.start_mark.line + 1}: nested more than "
+                                      f"{MAX_YAML_DEPTH} levels deep; a configuration "
+                                      f"is a few levels of key: value")
+            elif isinstance(ev, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+                depth -= 1
+            elif isinstance(ev, yaml.ScalarEvent):
+                nodes += 1
+            elif isinstance(ev, yaml.AliasEvent):
+                aliases += 1
+                if aliases > MAX_YAML_ALIASES:
+                    raise ConfigError(f"{name}:{ev.start_mark.line + 1}: more than "
+                                      f"{MAX_YAML_ALIASES} *aliases; write the values out")
+            if nodes > MAX_YAML_NODES:
+                raise ConfigError(f"{name}: more than {MAX_YAML_NODES:,} values; not a "
+                                  f"configuration")
+    finally:
+        loader.dispose()
+
+
+def _yaml_load(text: str, name: str):
+    loader = None
+    try:
+        if len(text) > MAX_YAML_BYTES:
+            raise ConfigError(f"{name}: {len(text):,} characters; a configuration is a few "
+                              f"kB (limit {MAX_YAML_BYTES:,})")
+        check_yaml_shape(text, name)
+        loader = _Loader(text)
+        loader.name = name
         return loader.get_single_data()
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         where = f"{name}:{mark.line + 1}:{mark.column + 1}" if mark else name
         what = e.problem or e.context or "invalid YAML"
         raise ConfigError(f"{where}: YAML syntax error: {what}") from None
+    except yaml.reader.ReaderError as e:
+        raise ConfigError(f"{name}: character {e.character!r} at position {e.position} is "
+                          f"not allowed in YAML text (a binary file, or a NUL byte?)") from None
     except yaml.YAMLError as e:
         raise ConfigError(f"{name}: YAML error: {str(e).splitlines()[0]}") from None
+    except RecursionError:
+        raise ConfigError(f"{name}: nested too deeply to be a configuration") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 # ---------------------------------------------------------------- raw loading
@@ -103,6 +151,29 @@ def _absolutize_paths(data: dict, folder: Path) -> None:
             node[parts[-1]] = _absolute(node[parts[-1]], folder)
 
 
+def read_text_file(path: Path, name: str, kind: str, limit: int = MAX_YAML_BYTES) -> str:
+    """A text file as str, bounded: larger than `limit` bytes, binary (a NUL byte) or not
+    UTF-8 is a one-line ConfigError that says where."""
+    try:
+        size = path.stat().st_size
+        if size > limit:
+            raise ConfigError(f"{name}: {size:,} bytes; a {kind} file is a few kB (limit "
+                              f"{limit:,})")
+        data = path.read_bytes()
+    except OSError as e:
+        raise ConfigError(f"{name}: cannot read the {kind} file ({e.strerror or e})") from None
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise ConfigError(f"{name}: a NUL byte at offset {nul}: this is not a text {kind} "
+                          f"file")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise ConfigError(f"{name}:{line}: byte 0x{data[e.start]:02x} is not UTF-8 text; "
+                          f"save the {kind} file as UTF-8") from None
+
+
 def read_mapping(source, kind: str, sections: str) -> tuple[dict, Path, str]:
     """A YAML file (path) or a mapping, as (a copy of the mapping, the folder relative paths
     are taken from, the name for messages). `kind` ("config", "campaign") and `sections`
@@ -117,11 +188,7 @@ def read_mapping(source, kind: str, sections: str) -> tuple[dict, Path, str]:
         raise ConfigError(f"{name}: is a folder, not a {kind} file")
     if not path.is_file():
         raise ConfigError(f"{kind} file not found: {name}")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise ConfigError(f"{name}: cannot read the {kind} file ({e.__class__.__name__}: "
-                          f"{e})") from None
+    text = read_text_file(path, name, kind)
     data = _yaml_load(text, name)
     if data is None or data == {}:
         # an empty file would silently run every default: say so instead
@@ -596,7 +663,7 @@ def _plain(v):
 def config_hash(cfg: Mapping, exclude: Iterable[str] = ()) -> str:
     """12 hex characters: sha256 of the canonical JSON (sorted keys) of `cfg`, without
     the dotted keys in `exclude`."""
-    data = _plain(copy.deepcopy(dict(cfg)))
+    data = _plain(dict(cfg))          # a fresh tree of plain values (no deepcopy needed)
     for key in exclude:
         parts = key.split(".")
         node = data
