@@ -5,8 +5,8 @@ each job, from its resolved configuration.
     tot = campaign_cost(jobs)           # the sum, and per job min / max
 
 A job's work is (spheres) x (integrated steps). Spheres: the specimen's volume over
-Rmax^3 times the packing's measured density of spheres (SPHERES_PER_RMAX3; an ESyS .geo
-file: its own count). Steps: the simulated time after first contact over the time step
+Rmax^3 times the packing's measured density of spheres (specimen.build.estimated_spheres;
+an ESyS .geo file: its own count). Steps: the simulated time after first contact over the time step
 (engine.time_step), plus the few steps before contact. The simulated time of an adaptive
 run is where its stop rule ends it, measured (STOP_TRAVEL below, from
 benchmarks/check_stop_rule.py), as a share of the ball's travel through the specimen:
@@ -18,11 +18,6 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-
-# spheres of a silcsim packing (radius ratio 4) per Rmax^3 of specimen volume: 1.63-1.76
-# over Rmax/L 0.128-0.032 for the 10 mm cylinder (612, 1,548, 5,146, 12,319, 42,153
-# spheres); the finer value (boundary layer thinner)
-SPHERES_PER_RMAX3 = 1.75
 
 # where the adaptive stop ends a SILC test with the kinematic ball, as the ball's travel
 # at impact speed over the specimen height: Rmax/L -> share (the 10 mm cylinder of
@@ -65,7 +60,7 @@ def _geo_count(path: str) -> tuple[int, float, float]:
 
 def _specimen(cfg: dict) -> tuple[float, float, float, float]:
     """(spheres, r_min, r_max, height along the loading axis y) of a job's specimen."""
-    from ..specimen.build import specimen_radii
+    from ..specimen.build import estimated_spheres, specimen_radii
     from ..specimen.shapes import make_shape
 
     sc = cfg["specimen"]
@@ -77,7 +72,7 @@ def _specimen(cfg: dict) -> tuple[float, float, float, float]:
     shape = make_shape(sc)
     rmin, rmax = specimen_radii(sc, shape.largest_dimension)
     lo, hi = shape.bounds()
-    return SPHERES_PER_RMAX3 * shape.volume / rmax**3, rmin, rmax, float(hi[1] - lo[1])
+    return estimated_spheres(shape.volume, rmax), rmin, rmax, float(hi[1] - lo[1])
 
 
 def job_cost(cfg: dict, rate: float = RATE_PER_CORE) -> dict:

@@ -82,15 +82,11 @@ def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, f
     if comm is not None and cfg.get("experiment", "silc") != "silc":
         raise SilcsimError(f"simulate: the MPI decomposition runs the silc experiment only; "
                            f"run '{cfg.get('experiment')}' without mpiexec")
-    if comm is None:
-        from ..experiments.warmup import warm_up_jobs
+    from ..experiments.warmup import announce, is_warm, mark_warm
 
-        warm_up_jobs([cfg])          # a cold cache: say so, compile on a tiny copy first
-    else:
-        from ..experiments.warmup import announce, is_warm
-
-        if not is_warm(cfg) and comm.Get_rank() == 0:
-            announce()
+    cold = not is_warm(cfg)
+    if cold and (comm is None or comm.Get_rank() == 0):
+        announce()                   # the run compiles what it needs as it goes
     try:
         row = run_job(cfg, out, progress=False if quiet else None, resume=bool(resume),
                       checkpoint_every=checkpoint_every)
@@ -100,6 +96,8 @@ def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, f
         import traceback
         traceback.print_exc()
         comm.Abort(1)   # one rank failed: do not leave the others waiting
+    if cold and (comm is None or comm.Get_rank() == 0):
+        mark_warm(cfg)
     if comm is not None and comm.Get_rank() != 0:
         return   # rank 0 reports
     if as_json:

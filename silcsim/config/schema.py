@@ -149,6 +149,9 @@ SCHEMA: tuple[Field, ...] = (
       "bonded", range=">= 0"),
     F("specimen.rod_tag_distance", "dimensionless", 2.5, "spheres whose surface lies within "
       "this many Rmax of the rod get the rod tag (ESyS tag 2)", range="> 0"),
+    F("specimen.max_spheres", "int", 2_000_000, "refuse a specimen that would pack more "
+      "spheres than this (~2 kB each in a run): a guard against a resolution typo",
+      range=">= 10"),
     F("specimen.insert_fails", "int", 10000, "packing: consecutive failed insertions after "
       "which the packer stops (more: denser, slower)", range=">= 1"),
     F("specimen.cracks.count", "int", 0, "number of cracks", range=">= 0"),

@@ -25,6 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from ..errors import SilcsimError
+
 # what a cold compile of one experiment took on the reference machine (2-core VM), for
 # the announcement when this machine has not compiled before
 TYPICAL_COMPILE_S = 120
@@ -70,9 +72,11 @@ def expected_seconds() -> float:
     times = []
     for p in cache_dir().glob(f"warm-*-{_cpu_key()}.json"):
         try:
-            times.append(float(json.loads(p.read_text())["compile_seconds"]))
-        except (OSError, ValueError, KeyError, TypeError):
+            t = json.loads(p.read_text()).get("compile_seconds")
+        except (OSError, ValueError, AttributeError):
             continue
+        if isinstance(t, (int, float)) and t > 0:
+            times.append(float(t))
     return max(times) if times else TYPICAL_COMPILE_S
 
 
@@ -122,16 +126,22 @@ def warm_up(cfg: dict) -> float:
                 raise
     seconds = time.perf_counter() - t0
     if cold:
-        m = _marker(cfg)
-        try:
-            m.parent.mkdir(parents=True, exist_ok=True)
-            tmp = m.with_name(f".{m.name}.{os.getpid()}")
-            tmp.write_text(json.dumps({"experiment": _kind(cfg), "cpu": _cpu_key(),
-                                       "compile_seconds": seconds}))
-            tmp.replace(m)
-        except OSError:
-            pass   # a read-only cache: it still works, the next run announces again
+        mark_warm(cfg, seconds)
     return seconds
+
+
+def mark_warm(cfg: dict, compile_seconds: float | None = None) -> None:
+    """Record that this machine's cache holds the kernels of cfg's kind (after a run
+    compiled them itself)."""
+    m = _marker(cfg)
+    try:
+        m.parent.mkdir(parents=True, exist_ok=True)
+        tmp = m.with_name(f".{m.name}.{os.getpid()}")
+        tmp.write_text(json.dumps({"experiment": _kind(cfg), "cpu": _cpu_key(),
+                                   "compile_seconds": compile_seconds}))
+        tmp.replace(m)
+    except OSError:
+        pass   # a read-only cache: it still works, the next run announces again
 
 
 def warm_up_jobs(configs, echo=None) -> float:
@@ -151,6 +161,8 @@ def warm_up_jobs(configs, echo=None) -> float:
             announce(say)
             try:
                 s = warm_up(cfg)
+            except SilcsimError:
+                continue            # the job's own run reports what is wrong with it
             except Exception as e:  # noqa: BLE001 - the run itself compiles what is missing
                 say(f"warm-up not done ({str(e).splitlines()[0] if str(e) else e!r}); "
                     f"the run compiles as it goes")

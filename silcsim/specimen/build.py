@@ -50,6 +50,16 @@ def specimen_radii(cfg: dict, largest_dimension: float) -> tuple[float, float]:
     return float(r_min), float(r_max)
 
 
+# spheres of a packing (radius ratio 4) per Rmax^3 of specimen volume: 1.63-1.76 over
+# Rmax/L 0.128-0.032 for the 10 mm cylinder (612 ... 42,153 spheres); the finer value
+SPHERES_PER_RMAX3 = 1.75
+
+
+def estimated_spheres(volume_mm3: float, r_max: float) -> float:
+    """How many spheres the packer puts into a shape, before packing it."""
+    return SPHERES_PER_RMAX3 * float(volume_mm3) / float(r_max) ** 3
+
+
 def spatial_order(positions: np.ndarray, cell: float) -> np.ndarray:
     """A permutation listing the particles cell by cell (x fastest, then y, then z), so
     that neighbours in space are mostly neighbours in memory."""
@@ -129,6 +139,14 @@ def build_specimen(spec_cfg: dict | None, base_dir: str | os.PathLike | None = N
             raise ConfigError(
                 f"specimen.{key}: Rmax = {r_max:g} mm is too coarse for this {shape.name} "
                 f"(fewer than 10 spheres fit); use a smaller {key}")
+        n_est = estimated_spheres(shape.volume, r_max)
+        if n_est > cfg["max_spheres"]:
+            key = "r_max" if cfg.get("r_max") is not None else "resolution"
+            raise ConfigError(
+                f"specimen.{key}: Rmax = {r_max:g} mm packs ~{n_est:,.0f} spheres into this "
+                f"{shape.name} (limit specimen.max_spheres = {cfg['max_spheres']:,}, about "
+                f"{cfg['max_spheres'] * 2 / 1e6:,.0f} GB); use a coarser {key} or raise "
+                f"specimen.max_spheres")
         fails = cfg["insert_fails"]
         pos, rad = pack(shape, r_min, r_max, seed, max_fails=fails)
         st = last_stats()
