@@ -98,7 +98,8 @@ class Job:
     repeat: int
     seed: int
     values: dict          # dotted key -> value as written in the campaign, for this point
-    config: dict          # resolved configuration (internal units)
+    config: dict          # resolved configuration (internal units; read-only: the repeats
+    #                       of a point share its sections but the specimen)
     out_dir: Path
     mpi_ranks: int = 1
 
@@ -548,7 +549,10 @@ def expand(camp: Campaign) -> list[Job]:
             raise ConfigError(f"{pre}{where}: {msg}{shown}") from None
         seed0 = cfg["specimen"]["seed"]
         for r in range(camp.repeats):
-            c = _tree_copy(cfg) if camp.repeats > 1 else cfg
+            # repeats differ in their specimen only: they share the other sections
+            # (job configs are read-only; the manifest stores each as JSON)
+            c = {**cfg, "specimen": _tree_copy(cfg["specimen"])} if camp.repeats > 1 \
+                else cfg
             if not camp.seed_swept:
                 c["specimen"]["seed"] = seed0 + r
             jid = config_hash(c)
