@@ -117,7 +117,31 @@ def test_the_ball_loading_the_fragments_again_holds_the_stop():
     the collapse fraction with few breaks: not over until it has been low for a window."""
     t, f, b = _test_series(20_000, trickle_share=0.0)
     f = f.copy()
-    again = (t > 0.3) & (t < 0.35)
+    assert _stop_time(t, f, b) == pytest.approx(0.28, abs=0.003)   # without: 0.28 ms
+    again = (t > 0.25) & (t < 0.31)
     f[again] = 0.3 * 1500.0
     stop = _stop_time(t, f, b)
-    assert stop is not None and stop >= 0.35 + RULE["window_ms"] - 1e-9
+    assert stop is not None and stop >= 0.31 + RULE["window_ms"] - 1e-9
+
+
+def test_ucs_stops_past_its_peak_even_with_a_residual_strength():
+    """A crushed column under closing platens that keeps 40 % of its strength (above the
+    0.2 collapse fraction) stops once the platens have gone as far past the peak as up
+    to it; a stress still rising does not."""
+    from silcsim.experiments.ucs import has_failed, past_peak
+
+    strain = np.linspace(0, 0.03, 301)
+    peak_at = 0.01
+    stress = np.where(strain < peak_at, 30 * strain / peak_at,
+                      np.maximum(0.4 * 30, 30 - 3000 * (strain - peak_at)))
+    done = [k for k in range(2, len(strain)) if past_peak(stress[:k], strain[:k])]
+    assert done and strain[done[0] - 1] == pytest.approx(2 * peak_at, abs=2e-4)
+    assert not any(has_failed(stress[:k], 0.2) for k in range(2, len(strain)))
+    assert not past_peak(30 * strain, strain)                    # still rising
+
+
+def test_dynamic_ball_stops_on_the_rule_or_its_rebound(tmp_path):
+    cfg = load_config(DEMO, ["ball.mode=dynamic", "specimen.seed=3"])
+    row = run_job(cfg, tmp_path / "dyn", progress=False)
+    assert row["stop_reason"] in ("fracture_over", "ball_rebounded"), row["stop_reason"]
+    assert row["time_end_ms"] < row["time_contact_analytic_ms"] + 0.5 * row["time_cap_ms"]
