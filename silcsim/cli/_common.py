@@ -32,7 +32,8 @@ def results_folder(arg: str, command: str) -> Path:
                                f"run `silcsim run {arg}` first")
         return out
     if not p.exists():
-        raise SilcsimError(f"{command}: {arg}: no such results folder or campaign file")
+        raise SilcsimError(f"results folder not found: {arg} (give a campaign's results "
+                           f"folder, or its campaign file)")
     return p
 
 
