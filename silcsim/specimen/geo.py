@@ -10,17 +10,34 @@ import numpy as np
 from ..errors import SilcsimError
 from .model import Specimen
 
+MAX_GEO_BYTES = 1_000_000_000
+
 
 def read_geo(path: str | os.PathLike) -> Specimen:
     """Read an ESyS-Particle .geo file; bonds refer to particle ids, mapped to indices."""
     path = Path(path)
     try:
-        lines = path.read_text().splitlines()
+        size = path.stat().st_size
+        if size > MAX_GEO_BYTES:
+            raise SilcsimError(f"specimen.from_geo: {path} is {size:,} bytes (a .geo of "
+                               f"2 million spheres is ~200 MB; limit {MAX_GEO_BYTES:,})")
+        data = path.read_bytes()
     except OSError as e:
         raise SilcsimError(f"specimen.from_geo: cannot read {path}: {e.strerror}") from None
+    if b"\x00" in data:
+        raise SilcsimError(f"specimen.from_geo: {path} holds NUL bytes: not a text "
+                           f"LSMGeometry file")
+    try:
+        lines = data.decode("utf-8").splitlines()
+    except UnicodeDecodeError as e:
+        raise SilcsimError(f"specimen.from_geo: {path}: byte {e.start} is not text: not a "
+                           f"LSMGeometry file") from None
     try:
         return _parse_geo(lines, path)
-    except (ValueError, IndexError) as e:
+    except IndexError:
+        raise SilcsimError(f"specimen.from_geo: {path} ends before the particles and bonds "
+                           f"its header announces (a truncated LSMGeometry file?)") from None
+    except (ValueError, OverflowError) as e:
         raise SilcsimError(f"specimen.from_geo: {path} is not a valid LSMGeometry file "
                            f"({e})") from None
 
