@@ -412,3 +412,18 @@ def test_sigkill_mid_campaign_then_resume_matches_uninterrupted_run(tmp_path, wa
     assert dirs == sorted(j.job_id for j in jobs)
     assert not list(camp.output.rglob(".*tmp*")), "temporary files left behind"
     assert not list(camp.output.rglob("running.json"))
+
+
+def test_fast_repeat_paths_give_the_exact_ids_and_json(tmp_path):
+    """expand hashes the repeats of a point and writes their manifest JSON from one
+    template (campaign.expand, config.loader.seed_json_template): the same 12 characters
+    and the same text as config_hash / json.dumps of each job's config."""
+    from silcsim.campaign import manifest_frame
+
+    for f in ("demo.yaml", "cracks-quick.yaml", "energy-quick.yaml"):
+        c = load_campaign(ROOT / "campaigns" / f, output=str(tmp_path / f))
+        jobs = expand(c)
+        assert all(config_hash(j.config) == j.job_id for j in jobs)
+        df = manifest_frame(c, jobs)
+        assert all(a == json.dumps(j.config, sort_keys=True)
+                   for a, j in zip(df["config_json"], jobs))

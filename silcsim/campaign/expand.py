@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import DIMENSIONS, FIELDS, config_hash, load_raw, resolve, set_dotted
-from ..config.loader import read_mapping
+from ..config.loader import config_hash_by_seed, read_mapping, seed_json_template
 from ..config.schema import PATH_KEYS
 from ..config.units import kind_name as _kind
 from ..errors import ConfigError
@@ -548,6 +548,7 @@ def expand(camp: Campaign) -> list[Job]:
                 f"{k}={_written(v)}" for k, v in vals.items()) + ")"
             raise ConfigError(f"{pre}{where}: {msg}{shown}") from None
         seed0 = cfg["specimen"]["seed"]
+        hash_of = config_hash_by_seed(cfg) if camp.repeats > 1 else None
         for r in range(camp.repeats):
             # repeats differ in their specimen only: they share the other sections
             # (job configs are read-only; the manifest stores each as JSON)
@@ -555,7 +556,7 @@ def expand(camp: Campaign) -> list[Job]:
                 else cfg
             if not camp.seed_swept:
                 c["specimen"]["seed"] = seed0 + r
-            jid = config_hash(c)
+            jid = hash_of(c["specimen"]["seed"]) if hash_of else config_hash(c)
             if jid in seen:
                 other = jobs[seen[jid]]
                 raise ConfigError(
@@ -604,14 +605,17 @@ def manifest_frame(camp: Campaign, jobs: list[Job]):
 
     keys = camp.swept_keys
     rows = []
+    as_json: dict = {}        # point -> seed -> config JSON (repeats differ in the seed)
     for j in jobs:
+        if j.point not in as_json:
+            as_json[j.point] = seed_json_template(j.config, sort_keys=True)
         row = {"job_id": j.job_id, "index": j.index, "point": j.point, "repeat": j.repeat,
                "seed": j.seed}
         for k in keys:
             row[swept_column(k)] = _cfg_value(j.config, k)
         row.update({"label": j.label, "experiment": j.config.get("experiment", "silc"),
                     "mpi_ranks": j.mpi_ranks, "out_dir": str(j.out_dir),
-                    "config_json": json.dumps(j.config, sort_keys=True)})
+                    "config_json": as_json[j.point](j.config["specimen"]["seed"])})
         rows.append(row)
     swept = [swept_column(k) for k in keys]
     # a swept `experiment` is already a column of its own; keep it once, among the swept

@@ -8,7 +8,7 @@ import json
 import math
 import os
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 
 import yaml
@@ -674,6 +674,35 @@ def config_hash(cfg: Mapping, exclude: Iterable[str] = ()) -> str:
     text = json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
                       allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+_SEED_TOKEN = 7919000000000000001      # a seed no configuration uses, to be replaced
+
+
+def seed_json_template(cfg: Mapping, **dumps) -> Callable[[int], str]:
+    """A function seed -> json.dumps(cfg with specimen.seed = seed, **dumps), for many
+    seeds at the cost of one dump (the repeats of a campaign point differ only there)."""
+    data = _plain(dict(cfg))
+    spec = dict(data.get("specimen") or {})
+    spec["seed"] = _SEED_TOKEN
+    data["specimen"] = spec
+    text = json.dumps(data, **dumps)
+    token = str(_SEED_TOKEN)
+    if text.count(token) != 1:     # cannot happen with a resolved config; stay exact
+        def slow(seed: int) -> str:
+            d = _plain(dict(cfg))
+            d["specimen"] = {**d["specimen"], "seed": int(seed)}
+            return json.dumps(d, **dumps)
+        return slow
+    head, tail = text.split(token)
+    return lambda seed: f"{head}{int(seed)}{tail}"
+
+
+def config_hash_by_seed(cfg: Mapping) -> Callable[[int], str]:
+    """seed -> config_hash(cfg with specimen.seed = seed), the same 12 characters."""
+    text = seed_json_template(cfg, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
+                              allow_nan=False)
+    return lambda seed: hashlib.sha256(text(seed).encode()).hexdigest()[:12]
 
 
 class _Dumper(yaml.SafeDumper):
