@@ -377,7 +377,11 @@ def test_cli_invert_thesis_case():
                                     "--ucs", "27.9MPa"])
     assert res.exit_code == 0, res.output
     assert "Yb 3.356 GPa" in res.output and "Cb 37.1 MPa" in res.output
-    res = CliRunner().invoke(main, ["calibrate", "invert", "--youngs-modulus", "1800",
+    # a bare number where MPa and GPa are both plausible is refused, not read as MPa
+    res = CliRunner().invoke(main, ["calibrate", "invert", "--youngs-modulus", "1.8",
+                                    "--ucs", "27.9 MPa"])
+    assert res.exit_code == 3 and "give the unit" in res.output, res.output
+    res = CliRunner().invoke(main, ["calibrate", "invert", "--youngs-modulus", "1800MPa",
                                     "--ucs", "27.9 MPa", "--nu-b", "0.25", "--tan-angle", "1",
                                     "--json"])
     d = json.loads(res.output)

@@ -172,7 +172,7 @@ def test_cli_match_force(tmp_path, monkeypatch):
     assert saved["cohesion_MPa"] == pytest.approx(analytic(519.0, [10, 11, 12]), rel=1e-9)
     # not converged: exit code 1, said so
     res = CliRunner().invoke(main, ["calibrate", "match-force", str(DEMO), "--target",
-                                    "519", "--repeats", "2", "--max-iter", "2", "--tol",
+                                    "519N", "--repeats", "2", "--max-iter", "2", "--tol",
                                     "1e-9", "--workdir", str(tmp_path / "b"), "--cohesion0",
                                     "5 MPa"])
     assert res.exit_code == 1 and "NOT converged" in res.output

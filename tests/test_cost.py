@@ -7,10 +7,11 @@ import pytest
 from click.testing import CliRunner
 
 from silcsim.campaign import expand, load_campaign
-from silcsim.campaign.cost import STOP_TRAVEL, campaign_cost, job_cost
+from silcsim.campaign.cost import campaign_cost, job_cost
 from silcsim.campaign.slurm import auto_time_limit, time_limit_seconds
 from silcsim.cli import main
 from silcsim.config import load_config
+from silcsim.experiments.estimate import STOP_TRAVEL
 from silcsim.specimen import build_specimen
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -169,11 +169,12 @@ def test_fuzz_commands_exit_2_or_3_with_one_line(tmp_path_factory, doc, cmd):
     if cmd in ("specimen", "compile", "simulate"):
         # a valid config would really pack / compile: keep those to what the fuzz is
         # about (reading the file), with a resolution too coarse to pack
-        try:
-            load_config(str(p))
-            return
-        except SilcsimError:
-            pass
+        for loader in (load_config, load_campaign):
+            try:
+                loader(str(p))
+                return
+            except SilcsimError:
+                pass
     t0 = time.perf_counter()
     r = CliRunner().invoke(main, args)
     assert time.perf_counter() - t0 < 20

@@ -22,10 +22,9 @@ def compile_cmd(files, overrides):
     \b
     Example:
       silcsim compile campaigns/cracks-thesis.yaml"""
-    import yaml
-
     from ..campaign import expand, load_campaign
     from ..config import load_config
+    from ..config.loader import read_mapping
     from ..experiments.warmup import cache_dir, warm_up_jobs
 
     if not files:
@@ -35,12 +34,9 @@ def compile_cmd(files, overrides):
         p = Path(f)
         if not p.is_file():
             raise SilcsimError(f"compile: {f}: no such file")
-        try:
-            doc = yaml.safe_load(p.read_text(encoding="utf-8")) or {}
-        except (yaml.YAMLError, UnicodeDecodeError):
-            doc = {}
-        is_campaign = isinstance(doc, dict) and any(k in doc for k in ("grid", "zip",
-                                                                       "repeats", "base"))
+        doc, _, _ = read_mapping(p, "config or campaign", "a config's sections or a "
+                                 "campaign's base:, grid:, ...")   # bounded, one-line errors
+        is_campaign = any(k in doc for k in ("grid", "zip", "repeats", "base"))
         if is_campaign and "experiment" not in doc:
             camp = load_campaign(p, output="/tmp/silcsim-compile", overrides=list(overrides))
             configs += [j.config for j in expand(camp)]
