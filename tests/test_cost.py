@@ -65,3 +65,15 @@ def test_expand_and_dry_run_print_the_estimate(tmp_path):
     assert r.exit_code == 0, r.output
     assert "estimated cost:" in r.output
     assert "#SBATCH --time=0-00:15:00" in r.output
+
+
+def test_arrays_are_split_at_the_clusters_max_array_size(tmp_path, monkeypatch):
+    import silcsim.campaign.slurm as slurm
+
+    monkeypatch.setattr(slurm, "cluster_max_array_size", lambda: 3)
+    p = tmp_path / "c.yaml"
+    p.write_text(f"name: c\nbase: {DEMO}\nrepeats: 7\noutput: {tmp_path / 'res'}\n")
+    r = CliRunner().invoke(main, ["submit", str(p), "--dry-run"])
+    assert r.exit_code == 0, r.output
+    assert "MaxArraySize is 3" in r.output
+    assert r.output.count("# sbatch --parsable") == 3          # 3 + 3 + 1 tasks

@@ -5,7 +5,8 @@ The manifest (<output>/jobs.parquet) lists every job; each submission gets a fol
 task i) and the array script rendered from silcsim/campaign/array.sh.tmpl. Only
 unfinished jobs are submitted (done, running and still-queued ones are left alone; failed
 ones only with retry_failed), so re-submitting after a time-out or a crash finishes the campaign.
-Arrays larger than slurm.array_limit (the cluster's MaxArraySize - 1) are split.
+Arrays larger than slurm.array_limit, or than the cluster's MaxArraySize (scontrol show
+config), are split.
 """
 from __future__ import annotations
 
@@ -103,6 +104,20 @@ def auto_time_limit(jobs, cpus: int) -> str:
     sec = int(math.ceil(max(sec, AUTO_TIME_MIN_S) / 900.0) * 900)
     d, rest = divmod(sec, 86400)
     return f"{d}-{rest // 3600:02d}:{rest % 3600 // 60:02d}:00"
+
+
+def cluster_max_array_size() -> int | None:
+    """The cluster's MaxArraySize (`scontrol show config`): an array may hold task ids
+    0 .. MaxArraySize - 1, i.e. MaxArraySize tasks. None where scontrol is unavailable."""
+    if not shutil.which("scontrol"):
+        return None
+    try:
+        res = subprocess.run(["scontrol", "show", "config"], capture_output=True, text=True,
+                             timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    m = re.search(r"^\s*MaxArraySize\s*=\s*(\d+)", res.stdout or "", re.MULTILINE)
+    return int(m.group(1)) if res.returncode == 0 and m and int(m.group(1)) > 0 else None
 
 
 def default_command() -> str:
@@ -264,6 +279,11 @@ def submit_campaign(camp: Campaign, jobs: list[Job], *, flags: dict | None = Non
         return []
     ranks = max(j.mpi_ranks for j in todo)
     limit = int(settings.get("array_limit") or 1000)
+    cluster = cluster_max_array_size()
+    if cluster is not None and cluster < limit:
+        echo(f"submit: the cluster's MaxArraySize is {cluster}: arrays of at most {cluster} "
+             f"tasks (slurm.array_limit {limit})")
+        limit = cluster
     chunks = [todo[i:i + limit] for i in range(0, len(todo), limit)]
     if not dry_run:
         write_manifest(camp, jobs)
