@@ -1,4 +1,5 @@
-# A small campaign that runs end to end in a minute or two on 2 cores: the coarse demo
+# A small campaign that runs end to end in about 30 s on 2 cores (the first run on a
+# machine also compiles the engine once, ~1.5-2 min, and says so): the coarse demo
 # cylinder (about 550 spheres, configs/demo.yaml) at three beam cohesions and two drop
 # heights, 4 specimens (seeds) each = 24 jobs.
 #   silcsim run campaigns/demo.yaml            # results in results/demo/
