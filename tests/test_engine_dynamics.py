@@ -64,7 +64,7 @@ def lattice(seed):
 NOT_CONSERVATIVE = pytest.mark.xfail(strict=True, reason=(
     "ESyS's brittle beam is not conservative for unequal radii: the shear moments use lever "
     "arms d*r_i/L0 (golden vectors: M2/M1 = r2/r1), so a closed shear+bend cycle returns "
-    "~6 % less work than it took. silcsim keeps ESyS's model (SPEC 3.2); the energy then "
+    "~6 % less work than it took. silcsim keeps ESyS's model (docs/model.md §3); the energy then "
     "stays bounded (3.5-5 % over 100k steps) but is not conserved."))
 
 SYSTEMS = {

@@ -22,9 +22,10 @@ from functools import lru_cache
 # 2026-12-22); between and beyond the measured resolutions the nearest value
 STOP_TRAVEL = {0.128: 0.047, 0.096: 0.047, 0.064: 0.055, 0.048: 0.066, 0.032: 0.066}
 
-# UCS / tension: the adaptive stop ends by twice the strain of the peak (past_peak);
-# rock fails near 0.5-1 % strain
-UCS_STOP_STRAIN = 0.02
+# UCS / tension: the strain (platen travel / height) by which the adaptive stop has ended
+# the test: at the latest twice the strain of the peak (past_peak). Measured peaks of
+# calibration-quick (2026-12-22): compression 1.0 %, tension 0.13 %
+STOP_STRAIN = {"ucs": 0.02, "tension": 0.004}
 
 
 def _stop_travel(resolution: float) -> float:
@@ -94,7 +95,7 @@ def run_size(cfg: dict) -> dict:
         cap = (run["duration"] if run["duration"] is not None
                else 0.1 * height / pl["speed"] + pl["ramp_steps"] * dt)
         after = cap if run["stop"] == "fixed" else min(
-            cap, UCS_STOP_STRAIN * height / pl["speed"] + pl["ramp_steps"] * dt)
+            cap, STOP_STRAIN.get(kind, 0.02) * height / pl["speed"] + pl["ramp_steps"] * dt)
         steps = after / dt
     if run.get("max_steps"):
         steps = min(steps, run["max_steps"])
