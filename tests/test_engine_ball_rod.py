@@ -1,4 +1,4 @@
-"""The rod plane (SPEC 3.4) and the spherical impactor (SPEC 3.5): contact laws, the
+"""The rod plane (docs/model.md §5) and the spherical impactor (docs/model.md §6): contact laws, the
 kinematic ball's prescribed path, and a dynamic ball bouncing on a rod-bonded sphere."""
 import math
 
@@ -172,7 +172,7 @@ def test_kinematic_ball_force_uses_the_position_after_that_steps_move():
 
 
 def test_esys_rebond_repicks_the_glued_set_at_rebuilds():
-    """SPEC 3.4 rod.esys_rebond: at each neighbour-list rebuild the glued set becomes the
+    """docs/model.md §5 rod.esys_rebond: at each neighbour-list rebuild the glued set becomes the
     tagged spheres whose centre is within the band; springs act on the displacement since
     t=0; untagged spheres never meet the rod."""
     r = [0.5, 0.5, 0.5, 0.5]

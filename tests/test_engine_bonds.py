@@ -1,9 +1,9 @@
-"""Brittle-beam bonds (SPEC 3.2), read independently of silcsim/engine/bonds.py.
+"""Brittle-beam bonds (docs/model.md §3), read independently of silcsim/engine/bonds.py.
 
 - ESyS-Particle's own forces/moments in the 18 golden two-particle configurations
   (../shared/reference/esys/esys_bond_golden.json), through the kernel and through a
   Simulation step;
-- one bond under small deformations against the linearised SPEC 3.2 model (stiffnesses
+- one bond under small deformations against the linearised docs/model.md §3 model (stiffnesses
   kr, ks, kb, kt), in random directions, with pre-rotated particles (frame invariance);
 - a rigidly rotated bonded cluster carries no bond force;
 - bond constants, failure criterion and stored energy formulas.
@@ -43,7 +43,7 @@ def qmul(a, b):
 
 
 def rotmat(q):
-    """R(q) exactly as SPEC 3.2 writes it."""
+    """R(q) exactly as docs/model.md §3 writes it."""
     w, x, y, z = q
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
@@ -56,7 +56,7 @@ def random_quat(rng):
 
 
 def spec_constants(Dlen, r1, r2, Y, nu, C, ta):
-    """SPEC 3.2 bond constants written out independently."""
+    """docs/model.md §3 bond constants written out independently."""
     Rb = Dlen / 2
     A = math.pi * Rb**2
     Ib = math.pi * Rb**4 / 4
@@ -92,7 +92,7 @@ def is_straight(case):
 
 def shows_minus_z_bug(case):
     """Bond exactly along -z in body frame 1 with a relative rotation: ESyS doubles the
-    twist/bending moments there (SPEC 3.2); a pure stretch along -z is unaffected."""
+    twist/bending moments there (docs/model.md §3); a pure stretch along -z is unaffected."""
     r = rotmat(case["q1"]).T @ (np.array(case["x2"]) - np.array(case["x1"]))
     return r[0] == 0.0 and r[1] == 0.0 and r[2] < 0.0 and case["q1"] != case["q2"]
 
@@ -150,7 +150,7 @@ def test_kernel_reproduces_esys_breaking_criterion_and_energy(name):
 
 def test_minus_z_case_shows_esys_doubled_twist_and_engine_follows_spec():
     """Case o: ESyS builds a non-unit qm for a bond exactly along -z and doubles the twist;
-    the engine must give the SPEC value kt*psi, i.e. half of ESyS's."""
+    the engine must give the model's value kt*psi (docs/model.md §3), i.e. half of ESyS's."""
     case = CASES["o_bond_minus_z_twist"]
     c = golden_constants(case)
     F, M1, M2, fn, fs, mt, mb = kernel(case["x1"], case["x2"], case["q1"], case["q2"],
@@ -268,11 +268,11 @@ def test_strain_energy_formula():
         4 / 22 + 9 / 26 + 25 / 38 + 49 / 34, rel=1e-14)
 
 
-# --- small deformations: linearised SPEC 3.2 ---------------------------------------------
+# --- small deformations: linearised docs/model.md §3 ---------------------------------------------
 def linear_bond(u, L0, r1, r2, k, delta, phi1, phi2):
     """Loads of a touching bond (|D| = L0, along u) for a small displacement delta of
-    particle 2 relative to 1 and small rotation vectors phi1, phi2 (first order in SPEC 3.2):
-    normal kr*(delta.u); shear displacement s = (delta - phi1 x L0 u) perpendicular to u with
+    particle 2 relative to 1 and small rotation vectors phi1, phi2 (first order in
+    docs/model.md §3): normal kr*(delta.u); shear displacement s = (delta - phi1 x L0 u) perpendicular to u with
     F = ks*L0*gamma = ks*|s| towards s; relative rotation phi2 - phi1 = psi u + b:
     M_t = kt psi u, M_b = kb b/2, F_sr = ks L0/2 (u x b), M_sr = -ks L0/2 b,
     M_st = ks (u x s); lever arms r1, r2."""

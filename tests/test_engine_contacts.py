@@ -1,4 +1,4 @@
-"""Frictional contacts between unbonded spheres (SPEC 3.3): the Coulomb limit, static vs
+"""Frictional contacts between unbonded spheres (docs/model.md §4): the Coulomb limit, static vs
 dynamic friction, a brute-force O(N^2) evaluation on 1,000 spheres, tangential history
 across neighbour-list rebuilds, and no contact across an intact bond."""
 import math
@@ -48,7 +48,7 @@ def sliding_pair(mu_s=0.6, mu_d=None, spin=True):
 @pytest.mark.parametrize("spin", [True, False], ids=["spinning", "pushed-sideways"])
 def test_sphere_sliding_on_another_is_capped_at_mu_N(spin):
     """Tangential force = ks * accumulated tangential displacement while below mu N
-    (sticking), exactly mu N while sliding; the state follows SPEC 3.3 step by step."""
+    (sticking), exactly mu N while sliding; the state follows docs/model.md §4 step by step."""
     sim, r1, r2, delta = sliding_pair(spin=spin)
     kn, ks = contact_stiffness(r1, r2)
     mu = 0.6
@@ -92,7 +92,7 @@ def test_sphere_sliding_on_another_is_capped_at_mu_N(spin):
 
 def test_static_threshold_and_dynamic_friction_differ():
     """mu_s = 0.6, mu_d = 0.4: T grows by ks*ds until it exceeds mu_s N, then drops to
-    mu_d N and grows again (ESyS 2.3.5 binary, SPEC 3.3)."""
+    mu_d N and grows again (ESyS 2.3.5 binary, docs/model.md §4)."""
     sim, r1, r2, delta = sliding_pair(mu_s=0.6, mu_d=0.4)
     kn, ks = contact_stiffness(r1, r2)
     N = kn * delta
@@ -149,7 +149,7 @@ def test_frictional_contact_kernel_directly():
 
 
 def brute_force_contacts(x, v, w, r, dt, Ymod, nu, mu):
-    """SPEC 3.3 for every pair i < j, zero history; per-particle total force and moment."""
+    """docs/model.md §4 for every pair i < j, zero history; per-particle total force and moment."""
     n_p = len(r)
     iu, ju = np.triu_indices(n_p, 1)
     dx = x[iu] - x[ju]

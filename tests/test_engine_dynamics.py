@@ -1,4 +1,4 @@
-"""Dynamics of bonded systems (SPEC 3.1, 3.2): energy and momentum conservation, bond
+"""Dynamics of bonded systems (docs/model.md §2, 3.2): energy and momentum conservation, bond
 failure in tension and shear and the frictional contact that follows, thread-count
 independence, checkpoint continuation and the time-step rule."""
 import math
@@ -160,7 +160,7 @@ def quasi_static_work(mode, r1, r2, amp=1e-3, n=400):
 
 @pytest.mark.parametrize("mode", ["stretch", "shear", "twist", "bend"])
 def test_stored_bond_energy_equals_work_done_on_the_bond(mode):
-    """The bond's elastic energy (bond_elastic_energy_mJ: SPEC 3.2's stored energy with the
+    """The bond's elastic energy (bond_elastic_energy_mJ: docs/model.md §3's stored energy with the
     bending term doubled) must be the work the loads did (else no energy balance)."""
     W, E = quasi_static_work(mode, 0.5, 0.5)
     assert W > 0
@@ -616,7 +616,7 @@ def test_checkpoint_of_another_state_layout_is_refused_in_one_line(tmp_path):
 
 
 def test_time_step_rule():
-    # SPEC 3.1 and the ESyS reference run (rho 1.6e-3, Rmin 0.16, Rmax 0.64, Y 3350)
+    # docs/model.md §2 and the ESyS reference run (rho 1.6e-3, Rmin 0.16, Rmax 0.64, Y 3350)
     assert time_step(1.6e-3, 0.16, 0.64, 3350.0) == pytest.approx(1.2768119502177702e-05,
                                                                  rel=1e-12)
     for rho, rmin, rmax, Ymod, f in [(2.7e-3, 0.1, 0.3, 5e4, 0.2), (1e-3, 0.5, 0.5, 10.0, 0.1)]:
@@ -630,7 +630,7 @@ def test_time_step_rule():
 
 
 def test_integrator_is_semi_implicit_euler_with_quaternion_update():
-    """SPEC 3.1: m = rho 4/3 pi r^3, I = 2/5 m r^2, v += F/m dt, x += v dt, w += M/I dt,
+    """docs/model.md §2: m = rho 4/3 pi r^3, I = 2/5 m r^2, v += F/m dt, x += v dt, w += M/I dt,
     q += dt/2 (0, w) (x) q with the new w, then normalised; gravity m g along -y."""
     rng = np.random.default_rng(12)
     x0 = rng.normal(size=(3, 3)) * 10

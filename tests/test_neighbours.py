@@ -1,4 +1,4 @@
-"""The candidate-pair searches (SPEC 3.6) against brute force: the full search
+"""The candidate-pair searches (docs/model.md §7) against brute force: the full search
 (build_pairs) and the search of the moved particles' pairs (pairs_of_moved)."""
 import numpy as np
 import pytest

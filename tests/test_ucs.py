@@ -1,4 +1,4 @@
-"""Platens and the virtual UCS / tension tests (SPEC 6)."""
+"""Platens and the virtual UCS / tension tests (docs/model.md §11)."""
 import numpy as np
 import pandas as pd
 import pytest
