@@ -273,7 +273,8 @@ def linear_bond(u, L0, r1, r2, k, delta, phi1, phi2):
     """Loads of a touching bond (|D| = L0, along u) for a small displacement delta of
     particle 2 relative to 1 and small rotation vectors phi1, phi2 (first order in
     docs/model.md §3): normal kr*(delta.u); shear displacement
-    s = (delta - phi1 x L0 u) perpendicular to u with F = ks*L0*gamma = ks*|s| towards s; relative rotation phi2 - phi1 = psi u + b:
+    s = (delta - phi1 x L0 u) perpendicular to u with F = ks*L0*gamma = ks*|s| towards
+    s; relative rotation phi2 - phi1 = psi u + b:
     M_t = kt psi u, M_b = kb b/2, F_sr = ks L0/2 (u x b), M_sr = -ks L0/2 b,
     M_st = ks (u x s); lever arms r1, r2."""
     s = delta - np.cross(phi1, L0 * u)
