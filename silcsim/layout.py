@@ -89,6 +89,36 @@ def write_parquet(df, path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+class TextReadError(ValueError):
+    """A file that is not bounded text (read_text_bounded): `reason` is "size", "nul" or
+    "utf8", with the size, the offset and line of the bad byte, and the byte."""
+
+    def __init__(self, reason: str, size: int = 0, offset: int = 0, line: int = 0,
+                 byte: int = 0):
+        super().__init__(reason)
+        self.reason, self.size, self.offset, self.line, self.byte = (reason, size, offset,
+                                                                     line, byte)
+
+
+def read_text_bounded(path, limit: int) -> str:
+    """A file as UTF-8 text (a BOM dropped), at most `limit` bytes, with no NUL byte;
+    anything else raises TextReadError (OSError passes through): the callers word the
+    one-line error for their file."""
+    path = Path(path)
+    size = path.stat().st_size
+    if size > limit:
+        raise TextReadError("size", size=size)
+    data = path.read_bytes()
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise TextReadError("nul", offset=nul, line=data[:nul].count(b"\n") + 1)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise TextReadError("utf8", offset=e.start, line=data[:e.start].count(b"\n") + 1,
+                            byte=data[e.start]) from None
+
+
 def strict_json(obj):
     """`obj` with NaN and infinities as None (JSON null): strict JSON readers reject the
     bare NaN that Python's json module writes."""

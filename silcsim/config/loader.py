@@ -152,26 +152,23 @@ def _absolutize_paths(data: dict, folder: Path) -> None:
 
 
 def read_text_file(path: Path, name: str, kind: str, limit: int = MAX_YAML_BYTES) -> str:
-    """A text file as str, bounded: larger than `limit` bytes, binary (a NUL byte) or not
-    UTF-8 is a one-line ConfigError that says where."""
+    """A text file as str, bounded (layout.read_text_bounded): larger than `limit` bytes,
+    binary (a NUL byte) or not UTF-8 is a one-line ConfigError that says where."""
+    from ..layout import TextReadError, read_text_bounded
+
     try:
-        size = path.stat().st_size
-        if size > limit:
-            raise ConfigError(f"{name}: {size:,} bytes; a {kind} file is a few kB (limit "
-                              f"{limit:,})")
-        data = path.read_bytes()
+        return read_text_bounded(path, limit)
     except OSError as e:
         raise ConfigError(f"{name}: cannot read the {kind} file ({e.strerror or e})") from None
-    nul = data.find(b"\x00")
-    if nul >= 0:
-        raise ConfigError(f"{name}: a NUL byte at offset {nul}: this is not a text {kind} "
-                          f"file")
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        line = data[:e.start].count(b"\n") + 1
-        raise ConfigError(f"{name}:{line}: byte 0x{data[e.start]:02x} is not UTF-8 text; "
-                          f"save the {kind} file as UTF-8") from None
+    except TextReadError as e:
+        if e.reason == "size":
+            raise ConfigError(f"{name}: {e.size:,} bytes; a {kind} file is a few kB (limit "
+                              f"{limit:,})") from None
+        if e.reason == "nul":
+            raise ConfigError(f"{name}: a NUL byte at offset {e.offset}: this is not a text "
+                              f"{kind} file") from None
+        raise ConfigError(f"{name}:{e.line}: byte 0x{e.byte:02x} is not UTF-8 text; save the "
+                          f"{kind} file as UTF-8") from None
 
 
 def read_mapping(source, kind: str, sections: str) -> tuple[dict, Path, str]:

@@ -15,23 +15,19 @@ MAX_GEO_BYTES = 1_000_000_000
 
 def read_geo(path: str | os.PathLike) -> Specimen:
     """Read an ESyS-Particle .geo file; bonds refer to particle ids, mapped to indices."""
+    from ..layout import TextReadError, read_text_bounded
+
     path = Path(path)
     try:
-        size = path.stat().st_size
-        if size > MAX_GEO_BYTES:
-            raise SilcsimError(f"specimen.from_geo: {path} is {size:,} bytes (a .geo of "
-                               f"2 million spheres is ~200 MB; limit {MAX_GEO_BYTES:,})")
-        data = path.read_bytes()
+        lines = read_text_bounded(path, MAX_GEO_BYTES).splitlines()
     except OSError as e:
         raise SilcsimError(f"specimen.from_geo: cannot read {path}: {e.strerror}") from None
-    if b"\x00" in data:
-        raise SilcsimError(f"specimen.from_geo: {path} holds NUL bytes: not a text "
-                           f"LSMGeometry file")
-    try:
-        lines = data.decode("utf-8").splitlines()
-    except UnicodeDecodeError as e:
-        raise SilcsimError(f"specimen.from_geo: {path}: byte {e.start} is not text: not a "
-                           f"LSMGeometry file") from None
+    except TextReadError as e:
+        why = {"size": f"is {e.size:,} bytes (a .geo of 2 million spheres is ~200 MB; "
+                       f"limit {MAX_GEO_BYTES:,})",
+               "nul": "holds NUL bytes: not a text LSMGeometry file",
+               "utf8": f"byte {e.offset} is not text: not a LSMGeometry file"}[e.reason]
+        raise SilcsimError(f"specimen.from_geo: {path} {why}") from None
     try:
         return _parse_geo(lines, path)
     except IndexError:
