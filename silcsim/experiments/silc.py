@@ -16,7 +16,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..analysis import fracture_over, lowpass, sieve_distribution, silc_measures
+from ..analysis import (
+    breaking_rate,
+    fracture_over,
+    lowpass,
+    sieve_distribution,
+    silc_measures,
+)
 from ..analysis import fragments as fragment_table
 from ..analysis.fragments import fragment_summary, new_fracture_surface_area
 from ..config import config_hash, flatten
@@ -196,10 +202,18 @@ def stop_decision(sim: Simulation, cfg: dict, start_step: int | None = None,
     if len(rec) < 16:
         return {"over": False}
     ch = sim.channels
+    t = rec[:, ch.index("time_ms")]
+    broken = sim.n_bonds - rec[:, ch.index("intact_bonds")]
+    # the rate condition alone, first: while bonds still break fast (most checks) the
+    # whole record need not be filtered; over one whole window after the collapse the
+    # rule looks at exactly these samples, so the decision is the same
+    rate = breaking_rate(t, broken, run["stop_rate_window"])
+    last = int(np.searchsorted(t, t[-1] - run["stop_rate_window"], side="left"))
+    if rate[last:].max() > run["stop_rate_fraction"] * rate.max():
+        return {"over": False}
     rod = lowpass(rec[:, ch.index("rod_force_N")], sim.dt * sim.record_every,
                   a["filter_cutoff"], a["filter_order"])
-    broken = sim.n_bonds - rec[:, ch.index("intact_bonds")]
-    return fracture_over(rec[:, ch.index("time_ms")], rod, broken,
+    return fracture_over(t, rod, broken,
                          window_ms=run["stop_rate_window"],
                          force_fraction=run["stop_force_fraction"],
                          rate_fraction=run["stop_rate_fraction"])
