@@ -1,0 +1,63 @@
+"""Where a cold start's compile time goes: run one job with an empty kernel cache and
+print each Numba kernel's compile time (exclusive of the kernels it calls), largest first.
+
+    python benchmarks/profile_compile.py configs/demo.yaml [--top 40]
+
+The cache is a fresh temporary folder, so the numbers are a first run's on this machine.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("config")
+    ap.add_argument("--top", type=int, default=40)
+    ap.add_argument("--keep-cache", action="store_true",
+                    help="use the current NUMBA_CACHE_DIR instead of an empty one")
+    a = ap.parse_args()
+    if not a.keep_cache:
+        os.environ["SILCSIM_CACHE_DIR"] = tempfile.mkdtemp(prefix="silcsim-cold-")
+        os.environ.pop("NUMBA_CACHE_DIR", None)
+    t0 = time.perf_counter()
+    from numba.core import event as ev
+
+    import silcsim  # noqa: F401  (sets NUMBA_CACHE_DIR)
+    from silcsim.config import load_config
+    from silcsim.experiments import run_job
+
+    t_import = time.perf_counter() - t0
+    cfg = load_config(a.config)
+    with ev.install_recorder("numba:compile") as rec:
+        t1 = time.perf_counter()
+        with tempfile.TemporaryDirectory() as tmp:
+            run_job(cfg, os.path.join(tmp, "run"), progress=False)
+        t_run = time.perf_counter() - t1
+    # exclusive time: a compile's span minus the spans of compiles nested inside it
+    stack, excl, count = [], {}, {}
+    for ts, e in rec.buffer:
+        name = getattr(e.data.get("dispatcher"), "py_func", None)
+        name = f"{name.__module__.split('.')[-1]}.{name.__qualname__}" if name else "?"
+        if e.is_start:
+            stack.append([name, ts, 0.0])
+        else:
+            n, start, inner = stack.pop()
+            span = ts - start
+            excl[n] = excl.get(n, 0.0) + span - inner
+            count[n] = count.get(n, 0) + 1
+            if stack:
+                stack[-1][2] += span
+    total = sum(excl.values())
+    print(f"import {t_import:.1f} s, run {t_run:.1f} s, compiling {total:.1f} s "
+          f"in {sum(count.values())} compiles of {len(excl)} kernels", file=sys.stderr)
+    for n, s in sorted(excl.items(), key=lambda kv: -kv[1])[:a.top]:
+        print(f"{s:7.2f} s  x{count[n]}  {n}")
+
+
+if __name__ == "__main__":
+    main()
