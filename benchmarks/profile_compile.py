@@ -57,6 +57,18 @@ def main() -> None:
           f"in {sum(count.values())} compiles of {len(excl)} kernels", file=sys.stderr)
     for n, s in sorted(excl.items(), key=lambda kv: -kv[1])[:a.top]:
         print(f"{s:7.2f} s  x{count[n]}  {n}")
+    # a kernel compiled more than once: the arguments its signatures differ in (a literal
+    # or an unsigned index where a plain int64 would do costs a whole compile)
+    seen = set()
+    for _, e in rec.buffer:
+        d = e.data.get("dispatcher")
+        if d is None or id(d) in seen or len(getattr(d, "signatures", ())) < 2:
+            continue
+        seen.add(id(d))
+        sigs = d.signatures
+        diff = [f"arg {k}: {' | '.join(str(s[k]) for s in sigs)}"
+                for k in range(len(sigs[0])) if len({str(s[k]) for s in sigs}) > 1]
+        print(f"  {d.py_func.__qualname__} x{len(sigs)}: {'; '.join(diff)}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -89,6 +89,25 @@ def write_parquet(df, path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def write_parquet_chunks(frames, path) -> None:
+    """Write DataFrames of the same columns as the row groups of one Parquet file,
+    durably, holding one of them in memory at a time (a job manifest of any size)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    def write(f):
+        writer = None
+        for df in frames:
+            t = pa.Table.from_pandas(df, preserve_index=False)
+            if writer is None:
+                writer = pq.ParquetWriter(f, t.schema)
+            writer.write_table(t.cast(writer.schema))
+        if writer is not None:
+            writer.close()
+
+    _durable_write(path, write)
+
+
 class TextReadError(ValueError):
     """A file that is not bounded text (read_text_bounded): `reason` is "size", "nul" or
     "utf8", with the size, the offset and line of the bad byte, and the byte."""

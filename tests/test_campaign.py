@@ -427,3 +427,27 @@ def test_fast_repeat_paths_give_the_exact_ids_and_json(tmp_path):
         df = manifest_frame(c, jobs)
         assert all(a == json.dumps(j.config, sort_keys=True)
                    for a, j in zip(df["config_json"], jobs))
+
+
+def test_grid_points_resolve_as_whole_configs(tmp_path):
+    """A grid point converts only its swept values (config.resolve_changed); its config is
+    the one resolve() gives the whole raw config of the point, for every kind of field."""
+    from silcsim.campaign.expand import _apply, _points
+    from silcsim.config import resolve
+
+    f = tmp_path / "c.yaml"
+    f.write_text(
+        "name: g\nbase: " + str(Path(__file__).resolve().parents[1] / "configs/demo.yaml")
+        + "\ngrid:\n  material.cohesion: [30 MPa, 40000 kPa]\n  ball.mode: [kinematic, dynamic]"
+        "\n  specimen.seed: [3, 4]\n  run.dt_factor: [0.1, 0.2]\n"
+        "  output.snapshot_times: [[], [0.1 ms]]\n")
+    camp = load_campaign(f, output=tmp_path / "out")
+    jobs = expand(camp)
+    assert len(jobs) == 32
+    base = _apply(camp.base, camp.set)
+    for j, vals in zip(jobs, _points(camp)):
+        assert j.config == resolve(_apply(base, vals)), vals
+    # a value the cross checks refuse is still refused, naming the key
+    f.write_text(f.read_text().replace("[0.1, 0.2]", "[0.1, -1]"))
+    with pytest.raises(ConfigError, match="run.dt_factor"):
+        expand(load_campaign(f, output=tmp_path / "out"))

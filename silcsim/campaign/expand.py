@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import DIMENSIONS, FIELDS, config_hash, load_raw, resolve, set_dotted
-from ..config.loader import config_hash_by_seed, read_mapping, seed_json_template
+from ..config.loader import config_hash_by_seed, read_mapping, resolve_changed, seed_json_template
 from ..config.schema import PATH_KEYS
 from ..config.units import kind_name as _kind
 from ..errors import ConfigError
@@ -533,11 +533,16 @@ def expand(camp: Campaign) -> list[Job]:
     jobs: list[Job] = []
     seen: dict[str, int] = {}
     base = _apply(camp.base, camp.set)
+    try:
+        base_cfg = resolve(base)    # each point then converts its swept values only
+    except ConfigError:
+        base_cfg = None             # (the base alone may be incomplete: whole points)
     jobs_dir = camp.output / JOBS_DIR
     for p, vals in enumerate(_points(camp)):
-        raw = _apply(base, vals)
         try:
-            cfg = resolve(raw)
+            cfg = resolve_changed(base_cfg, vals) if base_cfg is not None else None
+            if cfg is None:
+                cfg = resolve(_apply(base, vals))
         except ConfigError as e:
             msg = str(e)
             key = next((k for k in vals if msg.startswith(k)), None)
@@ -597,35 +602,47 @@ def _cfg_value(cfg: dict, key: str):
     return node
 
 
-def manifest_frame(camp: Campaign, jobs: list[Job]):
+def manifest_frame(camp: Campaign, jobs: list[Job], with_config: bool = True):
     """The job manifest as a DataFrame: job_id, index, point, repeat, seed, one column per
     swept key (resolved value, internal unit in the name), label, experiment, mpi_ranks,
-    out_dir, config_json (the resolved configuration)."""
+    out_dir, config_json (the resolved configuration; left out without `with_config`)."""
     import pandas as pd
 
     keys = camp.swept_keys
     rows = []
-    as_json: dict = {}        # point -> seed -> config JSON (repeats differ in the seed)
     for j in jobs:
-        if j.point not in as_json:
-            as_json[j.point] = seed_json_template(j.config, sort_keys=True)
         row = {"job_id": j.job_id, "index": j.index, "point": j.point, "repeat": j.repeat,
                "seed": j.seed}
         for k in keys:
             row[swept_column(k)] = _cfg_value(j.config, k)
         row.update({"label": j.label, "experiment": j.config.get("experiment", "silc"),
-                    "mpi_ranks": j.mpi_ranks, "out_dir": str(j.out_dir),
-                    "config_json": as_json[j.point](j.config["specimen"]["seed"])})
+                    "mpi_ranks": j.mpi_ranks, "out_dir": str(j.out_dir)})
         rows.append(row)
     swept = [swept_column(k) for k in keys]
     # a swept `experiment` is already a column of its own; keep it once, among the swept
     cols = (["job_id", "index", "point", "repeat", "seed"] + swept
-            + [c for c in ("label", "experiment", "mpi_ranks", "out_dir", "config_json")
-               if c not in swept])
+            + [c for c in ("label", "experiment", "mpi_ranks", "out_dir") if c not in swept])
     df = pd.DataFrame(rows, columns=cols)
     for c in ("index", "point", "repeat", "seed", "mpi_ranks"):
         df[c] = df[c].astype("int64")
+    if with_config:
+        df["config_json"] = config_jsons(jobs)
     return df
+
+
+def config_jsons(jobs: list[Job]) -> list[str]:
+    """The manifest's config_json of each job (repeats of a point differ in the seed only:
+    one JSON template per point)."""
+    as_json: dict = {}
+    out = []
+    for j in jobs:
+        if j.point not in as_json:
+            as_json = {j.point: seed_json_template(j.config, sort_keys=True)}
+        out.append(as_json[j.point](j.config["specimen"]["seed"]))
+    return out
+
+
+MANIFEST_ROW_GROUP = 5000     # jobs per Parquet row group: the configs' JSON, chunk by chunk
 
 
 def campaign_info(camp: Campaign, jobs: list[Job]) -> dict:
@@ -642,25 +659,27 @@ def write_manifest(camp: Campaign, jobs: list[Job], path=None) -> Path:
     """Write the manifest atomically (temporary name, then rename): jobs.parquet in the
     campaign's output folder (or `path`: .parquet, .csv or .json), plus campaign.json and
     campaign.yaml (the file as written) beside the default one. Returns the path."""
-    from .store import atomic_write_bytes, atomic_write_text
+    from ..layout import write_parquet_chunks
+    from .store import atomic_write_text
 
-    df = manifest_frame(camp, jobs)
     default = path is None
     path = Path(camp.manifest_path if default else path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     suffix = path.suffix.lower()
-    if suffix == ".csv":
-        atomic_write_text(path, df.to_csv(index=False))
-    elif suffix == ".json":
-        atomic_write_text(path, df.to_json(orient="records", indent=1))
-    elif suffix in (".parquet", ".pq", ""):
-        import io
-
-        buf = io.BytesIO()
-        df.to_parquet(buf, index=False)
-        atomic_write_bytes(path, buf.getvalue())
-    else:
+    if suffix not in (".csv", ".json", ".parquet", ".pq", ""):
         raise ConfigError(f"--out {path}: write the manifest as .parquet, .csv or .json")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # the small columns of every job at once (their types are the whole campaign's), the
+    # configs' JSON (most of the bytes) one row group at a time
+    df = manifest_frame(camp, jobs, with_config=False)
+    if suffix in (".parquet", ".pq", ""):
+        n = MANIFEST_ROW_GROUP
+        write_parquet_chunks(
+            (df.iloc[i:i + n].assign(config_json=config_jsons(jobs[i:i + n]))
+             for i in range(0, max(len(jobs), 1), n)), path)
+    else:
+        df["config_json"] = config_jsons(jobs)
+        atomic_write_text(path, df.to_csv(index=False) if suffix == ".csv"
+                          else df.to_json(orient="records", indent=1))
     if default:
         atomic_write_text(camp.output / "campaign.json",
                           json.dumps(campaign_info(camp, jobs), indent=1))

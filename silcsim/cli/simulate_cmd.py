@@ -82,11 +82,13 @@ def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, f
     if comm is not None and cfg.get("experiment", "silc") != "silc":
         raise SilcsimError(f"simulate: the MPI decomposition runs the silc experiment only; "
                            f"run '{cfg.get('experiment')}' without mpiexec")
-    from ..experiments.warmup import announce, is_warm, mark_warm
+    from ..experiments.warmup import announce, is_warm, mark_warm, precompile
 
     cold = not is_warm(cfg)
     if cold and (comm is None or comm.Get_rank() == 0):
-        announce()                   # the run compiles what it needs as it goes
+        announce()
+        if comm is None:
+            precompile([cfg])        # on every core; the run compiles anything left
     try:
         row = run_job(cfg, out, progress=False if quiet else None, resume=bool(resume),
                       checkpoint_every=checkpoint_every)

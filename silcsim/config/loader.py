@@ -536,6 +536,31 @@ def resolve(raw) -> dict:
     return out
 
 
+def resolve_changed(base: dict, changes: Mapping) -> dict | None:
+    """resolve() of a raw config whose resolution is `base`, with the dotted keys of
+    `changes` (raw values) laid over it: only those values converted, then the cross
+    checks. The sections not changed are shared with `base` (treat the result as
+    read-only). None where it cannot be done that way (a key that is not a single field,
+    material.macro in play): call resolve() on the whole raw config then. A campaign of
+    10^5 grid points resolves ~20x faster this way."""
+    macro = base.get("material", {}).get("macro") or {}
+    if any(v is not None for v in macro.values()):
+        return None
+    out = dict(base)
+    for key, value in changes.items():
+        f = FIELDS.get(key)
+        if f is None or key.startswith(("material.macro.", "material.calibration")):
+            return None
+        parts = key.split(".")
+        node = out
+        for part in parts[:-1]:         # copy the path down to the changed value
+            node[part] = dict(node[part])
+            node = node[part]
+        node[parts[-1]] = _convert(f, value)
+    _cross_checks(out)
+    return out
+
+
 # beam key set by each macroscopic target (material.macro.<target>)
 _MACRO = (("youngs_modulus", "youngs_modulus", "Eq. 6.1"), ("ucs", "cohesion", "Eq. 6.2"))
 
@@ -647,19 +672,44 @@ def flat_list(value, default: list) -> list:
     return back if isinstance(back, list) and len(back) == len(default) else list(default)
 
 
+_PLAIN_SCALARS = frozenset((str, int, float, bool, type(None)))
+
+
 def _plain(v):
+    t = type(v)
+    if t in _PLAIN_SCALARS:         # (exact types first: a campaign hashes 10^5 configs)
+        return v
+    if t is dict:
+        return {k if type(k) is str else str(k): _plain(x) for k, x in v.items()}
+    if t is list:
+        return [_plain(x) for x in v]
     if hasattr(v, "item") and not isinstance(v, (list, dict, str)):  # numpy scalar
         return v.item()
-    if isinstance(v, list):
+    if isinstance(v, (list, tuple)):
         return [_plain(x) for x in v]
     if isinstance(v, Mapping):
         return {str(k): _plain(x) for k, x in v.items()}
     return v
 
 
+def _json_default(o):
+    """json.dumps' fallback: what _plain makes of a value that is not plain JSON."""
+    if isinstance(o, Mapping):
+        return {str(k): x for k, x in o.items()}
+    if isinstance(o, tuple):
+        return list(o)
+    if hasattr(o, "item"):
+        return o.item()
+    raise TypeError(f"not a configuration value: {o!r}")
+
+
 def config_hash(cfg: Mapping, exclude: Iterable[str] = ()) -> str:
     """12 hex characters: sha256 of the canonical JSON (sorted keys) of `cfg`, without
     the dotted keys in `exclude`."""
+    if not exclude:     # dumped as it is (numpy scalars through _json_default): no copy
+        text = json.dumps(cfg, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
+                          allow_nan=False, default=_json_default)
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
     data = _plain(dict(cfg))          # a fresh tree of plain values (no deepcopy needed)
     for key in exclude:
         parts = key.split(".")
@@ -679,11 +729,9 @@ _SEED_TOKEN = 7919000000000000001      # a seed no configuration uses, to be rep
 def seed_json_template(cfg: Mapping, **dumps) -> Callable[[int], str]:
     """A function seed -> json.dumps(cfg with specimen.seed = seed, **dumps), for many
     seeds at the cost of one dump (the repeats of a campaign point differ only there)."""
-    data = _plain(dict(cfg))
-    spec = dict(data.get("specimen") or {})
-    spec["seed"] = _SEED_TOKEN
-    data["specimen"] = spec
-    text = json.dumps(data, **dumps)
+    data = dict(cfg)
+    data["specimen"] = {**(data.get("specimen") or {}), "seed": _SEED_TOKEN}
+    text = json.dumps(data, default=_json_default, **dumps)
     token = str(_SEED_TOKEN)
     if text.count(token) != 1:     # cannot happen with a resolved config; stay exact
         def slow(seed: int) -> str:

@@ -127,7 +127,7 @@ def build_silc(cfg: dict, spec: Specimen | None = None):
         k = 0
         margin = FLIGHT_MARGIN_STEPS * v0 * dt
         while True:
-            d = kinematic_ball_step(k, ramp, v0, dt)
+            d = kinematic_ball_step(k, float(ramp), v0, dt)
             if y0 - (y - d) > travel - margin:
                 break
             y -= d

@@ -49,17 +49,22 @@ def _cpu_key() -> str:
     return f"{name}-{hashlib.sha1(feats.encode()).hexdigest()[:8]}"
 
 
-def _kind(cfg: dict) -> str:
+def job_kind(cfg: dict) -> str:
+    """What sets the kernels a job compiles: the experiment, how the specimen is made and
+    its cracks and phases (e.g. "silc-cylinder", "ucs-box", "repeated-geo-cracks")."""
     kind = str(cfg.get("experiment", "silc"))
     if kind == "silc" and int(cfg.get("ball", {}).get("impacts", 1) or 1) > 1:
         kind = "repeated"
-    packed = "geo" if cfg.get("specimen", {}).get("from_geo") else str(
-        cfg.get("specimen", {}).get("shape", "cylinder"))
-    return f"{kind}-{packed}"
+    s = cfg.get("specimen", {})
+    packed = "geo" if s.get("from_geo") else str(s.get("shape", "cylinder"))
+    extra = "".join(f"-{k}" for k, on in (
+        ("cracks", (s.get("cracks") or {}).get("count")),
+        ("phases", (s.get("phases") or {}).get("grade"))) if on)
+    return f"{kind}-{packed}{extra}"
 
 
 def _marker(cfg: dict) -> Path:
-    return cache_dir() / f"warm-{_kind(cfg)}-{_cpu_key()}.json"
+    return cache_dir() / f"warm-{job_kind(cfg)}-{_cpu_key()}.json"
 
 
 def is_warm(cfg: dict) -> bool:
@@ -108,14 +113,18 @@ def coarse_copy(cfg: dict, resolution: float = WARM_RESOLUTIONS[0]) -> dict:
     return c
 
 
-def warm_up(cfg: dict) -> float:
+def warm_up(cfg: dict, parallel: bool = True) -> float:
     """Compile (or load from the cache) every kernel a run of cfg uses, by running its
-    coarse copy; marks the cache warm for it. Returns the seconds it took."""
+    coarse copy; marks the cache warm for it. Cold and `parallel`: the kernels of its
+    kind are first compiled on every core (precompile.compile_all). Returns the seconds
+    it took."""
     from ..errors import SilcsimError
     from . import run_job
 
     t0 = time.perf_counter()
     cold = not is_warm(cfg)
+    if cold and parallel:
+        precompile([cfg])
     for k, res in enumerate(WARM_RESOLUTIONS):
         try:
             with tempfile.TemporaryDirectory(prefix="silcsim-warmup-") as tmp:
@@ -130,6 +139,17 @@ def warm_up(cfg: dict) -> float:
     return seconds
 
 
+def precompile(configs) -> int:
+    """The kernels of the configs' kinds compiled on every core from the package's
+    kernel list (precompile.compile_all); 0 where it cannot (one core, no list)."""
+    from .precompile import compile_all
+
+    try:
+        return compile_all(sorted({job_kind(c) for c in configs}))
+    except Exception:  # noqa: BLE001 - a speed-up only: the run compiles what is missing
+        return 0
+
+
 def mark_warm(cfg: dict, compile_seconds: float | None = None) -> None:
     """Record that this machine's cache holds the kernels of cfg's kind (after a run
     compiled them itself)."""
@@ -137,7 +157,7 @@ def mark_warm(cfg: dict, compile_seconds: float | None = None) -> None:
     try:
         m.parent.mkdir(parents=True, exist_ok=True)
         tmp = m.with_name(f".{m.name}.{os.getpid()}")
-        tmp.write_text(json.dumps({"experiment": _kind(cfg), "cpu": _cpu_key(),
+        tmp.write_text(json.dumps({"experiment": job_kind(cfg), "cpu": _cpu_key(),
                                    "compile_seconds": compile_seconds}))
         tmp.replace(m)
     except OSError:
@@ -150,17 +170,19 @@ def warm_up_jobs(configs, echo=None) -> float:
     say = echo or (lambda t: print(t, file=sys.stderr, flush=True))
     kinds = {}
     for c in configs:
-        kinds.setdefault(_kind(c), c)
+        kinds.setdefault(job_kind(c), c)
     total = 0.0
-    for cfg in kinds.values():
-        if is_warm(cfg):
-            continue
+    cold = [c for c in kinds.values() if not is_warm(c)]
+    for k, cfg in enumerate(cold):
         with _compile_lock():       # array tasks sharing a cache compile one at a time
             if is_warm(cfg):        # another process compiled it while we waited
                 continue
             announce(say)
             try:
-                s = warm_up(cfg)
+                t0 = time.perf_counter()
+                if k == 0:
+                    precompile(cold)     # every cold kind's kernels on every core
+                s = warm_up(cfg, parallel=False) + time.perf_counter() - t0
             except SilcsimError:
                 continue            # the job's own run reports what is wrong with it
             except Exception as e:  # noqa: BLE001 - the run itself compiles what is missing

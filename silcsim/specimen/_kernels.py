@@ -167,7 +167,7 @@ def _ray_parity(tv, tg_lo, tg_h, tg_dims, tg_start, tg_items, x0, x1, x2):
             if seen:
                 continue
             if nh == hits.shape[0]:
-                hits = _grow(hits, nh)
+                hits = _grow(hits, np.int64(nh))
             hits[nh] = t
             nh += 1
     return nh & 1
@@ -385,7 +385,7 @@ def _newton(ot, oc, oq, oR, nobj, x, W):
             B[i, 0] = -f
         if res < 1e-14:
             return res
-        if not _solve_inplace(A, B, 4):
+        if not _solve_inplace(A, B, np.int64(4)):
             return 1e300
         step = 0.0
         for k in range(4):
@@ -460,7 +460,7 @@ def _fit_sphere(ot, oc, oq, oR, P, cand, W):
                 B[row, 0] = lin_r[j] - (n0 * c0 + n1 * c1 + n2 * c2)
                 B[row, 1] = 1.0
             row += 1
-        if not _solve_inplace(A, B, 3):
+        if not _solve_inplace(A, B, np.int64(3)):
             return 0
         u0 = B[0, 0]; u1 = B[1, 0]; u2 = B[2, 0]
         v0 = B[0, 1]; v1 = B[1, 1]; v2 = B[2, 1]
@@ -500,7 +500,7 @@ def _fit_sphere(ot, oc, oq, oR, P, cand, W):
             A[i, 0] = lin_n[i, 0]; A[i, 1] = lin_n[i, 1]; A[i, 2] = lin_n[i, 2]
             A[i, 3] = -1.0
             B4[i, 0] = lin_r[i]
-        if not _solve_inplace(A, B4, 4):
+        if not _solve_inplace(A, B4, np.int64(4)):
             return 0
         if B4[3, 0] > 0.0:
             cand[0, 0] = B4[0, 0]; cand[0, 1] = B4[1, 0]; cand[0, 2] = B4[2, 0]
@@ -618,10 +618,10 @@ def _nearest4(P, reach, px, py, pz, pr, head, nxt, glo, gh, gd, rmax, bnd, is_me
                         return True
                     ds = np.sqrt(dd) - pr[p]
                     if ds < bd[3]:
-                        _insert4(bd, bk, bi, ds, 0, p)
+                        _insert4(bd, bk, bi, ds, np.int64(0), p)
                     p = nxt[p]
     for b in range(bnd.shape[0]):
-        _insert4(bd, bk, bi, _bnd_dist(bnd, b, P[0], P[1], P[2]), 1, b)
+        _insert4(bd, bk, bi, _bnd_dist(bnd, b, P[0], P[1], P[2]), np.int64(1), b)
     if is_mesh:
         ti0 = _cell_of(P[0] - reach, tg_lo[0], tg_h, tg_dims[0])
         ti1 = _cell_of(P[0] + reach, tg_lo[0], tg_h, tg_dims[0])
@@ -654,9 +654,9 @@ def _nearest4(P, reach, px, py, pz, pr, head, nxt, glo, gh, gd, rmax, bnd, is_me
                                 for q in range(dup, 3):
                                     bd[q] = bd[q + 1]; bk[q] = bk[q + 1]; bi[q] = bi[q + 1]
                                 bd[3] = 1e300; bk[3] = -1; bi[3] = -1
-                                _insert4(bd, bk, bi, dt, 2, t)
+                                _insert4(bd, bk, bi, dt, np.int64(2), t)
                             continue
-                        _insert4(bd, bk, bi, dt, 2, t)
+                        _insert4(bd, bk, bi, dt, np.int64(2), t)
     return False
 
 
@@ -733,8 +733,9 @@ def pack_kernel(bnd, is_mesh, tv, tn, td, tg_lo, tg_h, tg_dims, tg_start, tg_ite
                     if not _free(px, py, pz, pr, head, nxt, glo, gh, gd, x0, x1, x2, r, rmax):
                         continue
                     if n == cap:
-                        px = _grow(px, n); py = _grow(py, n); pz = _grow(pz, n)
-                        pr = _grow(pr, n); nxt = _grow(nxt, n); cap = px.shape[0]
+                        nn = np.int64(n)    # not a literal: _grow compiled once per dtype
+                        px = _grow(px, nn); py = _grow(py, nn); pz = _grow(pz, nn)
+                        pr = _grow(pr, nn); nxt = _grow(nxt, nn); cap = px.shape[0]
                     px[n] = x0; py[n] = x1; pz[n] = x2; pr[n] = r
                     linked_insert(head, nxt, n, x0, x1, x2, glo, gh, gd)
                     n += 1
@@ -805,8 +806,9 @@ def pack_kernel(bnd, is_mesh, tv, tn, td, tg_lo, tg_h, tg_dims, tg_start, tg_ite
                                       x0, x1, x2):
                     continue
             if n == cap:
-                px = _grow(px, n); py = _grow(py, n); pz = _grow(pz, n)
-                pr = _grow(pr, n); nxt = _grow(nxt, n); cap = px.shape[0]
+                nn = np.int64(n)    # not a literal: _grow compiled once per dtype
+                px = _grow(px, nn); py = _grow(py, nn); pz = _grow(pz, nn)
+                pr = _grow(pr, nn); nxt = _grow(nxt, nn); cap = px.shape[0]
             px[n] = x0; py[n] = x1; pz[n] = x2; pr[n] = r
             linked_insert(head, nxt, n, x0, x1, x2, glo, gh, gd)
             n += 1
