@@ -138,6 +138,54 @@ def read_text_bounded(path, limit: int) -> str:
                             byte=data[e.start]) from None
 
 
+# bounds on the binary files silcsim reads (a crafted or damaged file is an input error,
+# not a memory blow-up): a surface mesh, a specimen or checkpoint .npz (uncompressed
+# members), a Parquet table
+MAX_MESH_BYTES = 512 * 2**20
+MAX_NPZ_BYTES = 8 * 2**30
+MAX_PARQUET_BYTES = 4 * 2**30
+MAX_PARQUET_ROWS = 50_000_000
+
+
+class BinaryReadError(ValueError):
+    """A binary file over its bound (check_binary); the message is one line."""
+
+
+def check_binary(path, kind: str) -> None:
+    """Refuse `path` before it is read where it is larger than silcsim reads for `kind`
+    ("mesh", "npz", "parquet"): the file's size, an .npz's uncompressed members (a zip
+    bomb), a Parquet file's row count. Raises BinaryReadError (OSError passes through)."""
+    import zipfile
+
+    path = Path(path)
+    size = path.stat().st_size
+    limit = {"mesh": MAX_MESH_BYTES, "npz": MAX_NPZ_BYTES, "parquet": MAX_PARQUET_BYTES}[kind]
+    mb = 2**20
+    if size > limit:
+        raise BinaryReadError(f"{path}: {size / mb:,.0f} MB, more than silcsim reads as a "
+                              f"{kind} file ({limit / mb:,.0f} MB)")
+    if kind == "npz":
+        try:
+            with zipfile.ZipFile(path) as z:
+                unpacked = sum(i.file_size for i in z.infolist())
+        except (zipfile.BadZipFile, EOFError, ValueError) as e:
+            raise BinaryReadError(f"{path}: not an .npz archive ({e})") from None
+        if unpacked > limit:
+            raise BinaryReadError(f"{path}: unpacks to {unpacked / mb:,.0f} MB, more than "
+                                  f"silcsim reads from an .npz ({limit / mb:,.0f} MB)")
+    elif kind == "parquet":
+        import pyarrow.parquet as pq
+
+        try:
+            rows = pq.ParquetFile(path).metadata.num_rows
+        except Exception as e:  # noqa: BLE001 - pyarrow raises several types
+            raise BinaryReadError(f"{path}: not a Parquet file ({e.__class__.__name__})") \
+                from None
+        if rows > MAX_PARQUET_ROWS:
+            raise BinaryReadError(f"{path}: {rows:,} rows, more than silcsim reads from a "
+                                  f"table ({MAX_PARQUET_ROWS:,})")
+
+
 def strict_json(obj):
     """`obj` with NaN and infinities as None (JSON null): strict JSON readers reject the
     bare NaN that Python's json module writes."""
@@ -237,6 +285,8 @@ def read_summary(folder, job_id: str | None = None):
     try:
         import pyarrow.parquet as pq
 
+        if pq.ParquetFile(p).metadata.num_rows != 1:   # (bounded: never read a big one)
+            return None
         rows = pq.read_table(p).to_pylist()
     except Exception:  # noqa: BLE001 - any unreadable file is "not done"
         return None

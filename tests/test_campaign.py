@@ -445,8 +445,16 @@ def test_grid_points_resolve_as_whole_configs(tmp_path):
     jobs = expand(camp)
     assert len(jobs) == 32
     base = _apply(camp.base, camp.set)
-    for j, vals in zip(jobs, _points(camp)):
-        assert j.config == resolve(_apply(base, vals)), vals
+    from silcsim.campaign.expand import config_jsons
+    from silcsim.config import config_hash
+    from silcsim.config.loader import seed_json_template
+
+    for j, vals, js in zip(jobs, _points(camp), config_jsons(jobs)):
+        whole = resolve(_apply(base, vals))
+        assert j.config == whole, vals
+        assert j.base_json is not None
+        assert j.job_id == config_hash(whole)       # the id through the base's template
+        assert js == seed_json_template(whole, sort_keys=True)(whole["specimen"]["seed"])
     # a value the cross checks refuse is still refused, naming the key
     f.write_text(f.read_text().replace("[0.1, 0.2]", "[0.1, -1]"))
     with pytest.raises(ConfigError, match="run.dt_factor"):

@@ -227,3 +227,46 @@ def test_fuzz_long_random_search(tmp_path_factory, doc):
     _config_property(tmp, doc)
     if isinstance(doc, dict):
         _campaign_property(tmp, doc)
+
+
+def test_binary_inputs_are_bounded(tmp_path, monkeypatch):
+    """A zip bomb of an .npz, an oversized mesh or manifest is refused in one line before
+    it is read (layout.check_binary)."""
+    import zipfile
+
+    from silcsim import layout
+    from silcsim.campaign import read_manifest
+    from silcsim.errors import ConfigError, SilcsimError
+    from silcsim.specimen.npz import load_npz
+
+    bomb = tmp_path / "bomb.npz"
+    with zipfile.ZipFile(bomb, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        z.writestr("x.npy", b"\0" * (4 * 2**20))          # 4 MB of zeros, ~4 kB packed
+    monkeypatch.setattr(layout, "MAX_NPZ_BYTES", 2**20)
+    with pytest.raises(SilcsimError, match="unpacks to 4 MB") as e:
+        load_npz(bomb)
+    assert "\n" not in str(e.value)
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"PK\x03\x04 not really")
+    with pytest.raises(SilcsimError, match="not an .npz archive"):
+        load_npz(junk)
+    big = tmp_path / "jobs.parquet"
+    big.write_bytes(b"PAR1" + b"\0" * 3000 + b"PAR1")
+    monkeypatch.setattr(layout, "MAX_PARQUET_BYTES", 1000)
+    with pytest.raises(ConfigError, match="more than silcsim reads"):
+        read_manifest(big)
+    monkeypatch.setattr(layout, "MAX_PARQUET_BYTES", 2**30)
+    with pytest.raises(ConfigError, match="not a Parquet file"):
+        read_manifest(big)
+
+
+def test_an_oversized_mesh_is_refused_before_it_is_read(tmp_path, monkeypatch):
+    from silcsim import layout
+    from silcsim.errors import ConfigError
+    from silcsim.specimen import shapes
+
+    stl = tmp_path / "rock.stl"
+    stl.write_bytes(b"\0" * 5000)
+    monkeypatch.setattr(layout, "MAX_MESH_BYTES", 1000)
+    with pytest.raises(ConfigError, match="specimen.mesh: .*more than silcsim reads"):
+        shapes.Mesh(str(stl))

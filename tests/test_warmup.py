@@ -18,6 +18,9 @@ def _cold(monkeypatch, tmp_path):
     """A machine that has not compiled: the markers live beside the cache, so an empty
     folder for them (the kernels themselves still load from the suite's cache)."""
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    # no pool of compiling processes: they would compile into the empty folder
+    # (tests/test_precompile.py covers the pool)
+    monkeypatch.setattr(warmup, "precompile", lambda configs: 0)
 
 
 def test_coarse_copy_keeps_the_experiment_and_shrinks_the_run():

@@ -26,10 +26,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import DIMENSIONS, FIELDS, config_hash, load_raw, resolve, set_dotted
-from ..config.loader import config_hash_by_seed, read_mapping, resolve_changed, seed_json_template
+from ..config.loader import (
+    config_hash_by_seed,
+    config_hash_template,
+    json_template,
+    read_mapping,
+    resolve_changed,
+    seed_json_template,
+)
 from ..config.schema import PATH_KEYS
 from ..config.units import kind_name as _kind
 from ..errors import ConfigError
+from ..layout import BinaryReadError, check_binary
 
 __all__ = ["Campaign", "Job", "CAMPAIGN_KEYS", "SLURM_KEYS", "load_campaign", "expand",
            "manifest_frame", "write_manifest", "read_manifest", "manifest_jobs",
@@ -102,12 +110,34 @@ class Job:
     #                       of a point share its sections but the specimen)
     out_dir: Path
     mpi_ranks: int = 1
+    # the campaign's base as JSON templates (config.json_template) where this job's config
+    # differs from the base in `keys` only: its id and manifest JSON cost a few small dumps
+    base_json: "_BaseJson | None" = None
 
     @property
     def label(self) -> str:
         parts = [f"{k}={_written(v)}" for k, v in self.values.items()]
         parts.append(f"seed={self.seed}")
         return ", ".join(parts)
+
+
+class _BaseJson:
+    """A campaign base's resolved config as templates: a job that differs from it in the
+    dotted `keys` only gets its config_hash and its manifest JSON from its values there."""
+
+    def __init__(self, base_cfg: dict, keys: list[str]):
+        self.keys = keys
+        self.hash = config_hash_template(base_cfg, keys)
+        self.json = json_template(base_cfg, keys, sort_keys=True)
+
+    def values(self, cfg: dict) -> list:
+        out = []
+        for key in self.keys:
+            node = cfg
+            for part in key.split("."):
+                node = node[part]
+            out.append(node)
+        return out
 
 
 @dataclass
@@ -265,10 +295,11 @@ def load_campaign(source, *, output=None, overrides=()) -> Campaign:
     zlen = len(next(iter(zp.values()))) if zp else 1
     points = sum(math.prod(len(v) for v in g.values()) for g in grids) * zlen
     if points * repeats > limit:
-        raise ConfigError(f"{pre}grid: {points * repeats:,} jobs ({points:,} points x "
-                          f"{repeats:,} repeats) is more than max_jobs ({limit:,}); check "
-                          f"the sweep for a typo, or raise the limit with max_jobs: "
-                          f"{points * repeats} in the campaign")
+        rep = f"{repeats:,} repeat" + ("s" if repeats != 1 else "")
+        raise ConfigError(f"{pre}grid: {points * repeats:,} jobs ({points:,} points x {rep}) "
+                          f"is more than max_jobs ({limit:,}); check the sweep for a typo, "
+                          f"or raise the limit with max_jobs: {points * repeats} in the "
+                          f"campaign")
 
     mpi = data.get("mpi_ranks", 1)
     if isinstance(mpi, bool) or not isinstance(mpi, int) or mpi < 1:
@@ -538,9 +569,12 @@ def expand(camp: Campaign) -> list[Job]:
     except ConfigError:
         base_cfg = None             # (the base alone may be incomplete: whole points)
     jobs_dir = camp.output / JOBS_DIR
+    templates = _BaseJson(base_cfg, list(dict.fromkeys([*camp.swept_keys, "specimen.seed"]))) \
+        if base_cfg is not None else None
     for p, vals in enumerate(_points(camp)):
         try:
             cfg = resolve_changed(base_cfg, vals) if base_cfg is not None else None
+            from_base = cfg is not None     # differs from the base in the swept keys only
             if cfg is None:
                 cfg = resolve(_apply(base, vals))
         except ConfigError as e:
@@ -553,7 +587,7 @@ def expand(camp: Campaign) -> list[Job]:
                 f"{k}={_written(v)}" for k, v in vals.items()) + ")"
             raise ConfigError(f"{pre}{where}: {msg}{shown}") from None
         seed0 = cfg["specimen"]["seed"]
-        hash_of = config_hash_by_seed(cfg) if camp.repeats > 1 else None
+        hash_of = config_hash_by_seed(cfg) if camp.repeats > 1 and not from_base else None
         for r in range(camp.repeats):
             # repeats differ in their specimen only: they share the other sections
             # (job configs are read-only; the manifest stores each as JSON)
@@ -561,7 +595,10 @@ def expand(camp: Campaign) -> list[Job]:
                 else cfg
             if not camp.seed_swept:
                 c["specimen"]["seed"] = seed0 + r
-            jid = hash_of(c["specimen"]["seed"]) if hash_of else config_hash(c)
+            if from_base:
+                jid = templates.hash(templates.values(c))
+            else:
+                jid = hash_of(c["specimen"]["seed"]) if hash_of else config_hash(c)
             if jid in seen:
                 other = jobs[seen[jid]]
                 raise ConfigError(
@@ -572,7 +609,8 @@ def expand(camp: Campaign) -> list[Job]:
             seen[jid] = len(jobs)
             jobs.append(Job(index=len(jobs), job_id=jid, point=p, repeat=r,
                             seed=c["specimen"]["seed"], values=dict(vals), config=c,
-                            out_dir=jobs_dir / jid, mpi_ranks=camp.mpi_ranks))
+                            out_dir=jobs_dir / jid, mpi_ranks=camp.mpi_ranks,
+                            base_json=templates if from_base else None))
     return jobs
 
 
@@ -636,6 +674,9 @@ def config_jsons(jobs: list[Job]) -> list[str]:
     as_json: dict = {}
     out = []
     for j in jobs:
+        if j.base_json is not None:
+            out.append(j.base_json.json(j.base_json.values(j.config)))
+            continue
         if j.point not in as_json:
             as_json = {j.point: seed_json_template(j.config, sort_keys=True)}
         out.append(as_json[j.point](j.config["specimen"]["seed"]))
@@ -700,7 +741,10 @@ def read_manifest(path):
     if not p.is_file():
         raise ConfigError(f"manifest not found: {p} (write it with silcsim expand or run)")
     try:
+        check_binary(p, "parquet")
         return pd.read_parquet(p)
+    except BinaryReadError as e:
+        raise ConfigError(f"manifest {e}") from None
     except Exception as e:  # noqa: BLE001 - any unreadable file is the user's problem here
         raise ConfigError(f"{p}: not a job manifest ({e.__class__.__name__}: "
                           f"{str(e).splitlines()[0] if str(e) else ''})") from None

@@ -221,6 +221,16 @@ def job_states(results_dir, manifest=None, slurm_active: set | None = None):
                                        "attempts", "out_dir"]), extra
 
 
+def _one_row(path: Path) -> bool:
+    """A summary table holds one row (a crafted or damaged one is left out, unread)."""
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.ParquetFile(path).metadata.num_rows == 1
+    except Exception:  # noqa: BLE001 - unreadable: not a finished job's summary
+        return False
+
+
 def read_summaries(results_dir):
     """The summary rows of every finished job of the manifest, one per job (a partial
     campaign gives the finished ones)."""
@@ -232,7 +242,7 @@ def read_summaries(results_dir):
     parts = []
     for r in df[["job_id", "index", "out_dir"]].itertuples(index=False):
         p = Path(r.out_dir) / SUMMARY
-        if p.exists() and summary_intact(r.out_dir):
+        if p.exists() and summary_intact(r.out_dir) and _one_row(p):
             s = pd.read_parquet(p)
             s.insert(0, "job_index", int(r.index))
             parts.append(s)

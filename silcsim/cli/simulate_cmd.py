@@ -1,6 +1,7 @@
 """`silcsim simulate`: one virtual test from a YAML file."""
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import click
@@ -85,10 +86,13 @@ def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, f
     from ..experiments.warmup import announce, is_warm, mark_warm, precompile
 
     cold = not is_warm(cfg)
+    compile_s = None
     if cold and (comm is None or comm.Get_rank() == 0):
         announce()
         if comm is None:
-            precompile([cfg])        # on every core; the run compiles anything left
+            t0 = time.perf_counter()
+            if precompile([cfg]):    # on every core; the run compiles anything left
+                compile_s = time.perf_counter() - t0
     try:
         row = run_job(cfg, out, progress=False if quiet else None, resume=bool(resume),
                       checkpoint_every=checkpoint_every)
@@ -99,7 +103,7 @@ def simulate(config, out, overrides, checkpoint_every, resume, threads, quiet, f
         traceback.print_exc()
         comm.Abort(1)   # one rank failed: do not leave the others waiting
     if cold and (comm is None or comm.Get_rank() == 0):
-        mark_warm(cfg)
+        mark_warm(cfg, compile_s)
     if comm is not None and comm.Get_rank() != 0:
         return   # rank 0 reports
     if as_json:

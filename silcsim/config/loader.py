@@ -723,31 +723,69 @@ def config_hash(cfg: Mapping, exclude: Iterable[str] = ()) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-_SEED_TOKEN = 7919000000000000001      # a seed no configuration uses, to be replaced
+def _with_values(cfg: Mapping, keys, values) -> dict:
+    """cfg with each dotted key of `keys` set to its value (only the paths copied)."""
+    data = dict(cfg)
+    for key, v in zip(keys, values):
+        parts = key.split(".")
+        node = data
+        for part in parts[:-1]:
+            node[part] = dict(node.get(part) or {})
+            node = node[part]
+        node[parts[-1]] = v
+    return data
+
+
+def json_template(cfg: Mapping, keys, **dumps) -> Callable[[list], str]:
+    """A function values -> json.dumps(cfg with the dotted `keys` set to `values`,
+    **dumps), for many value sets at the cost of one dump of cfg and a few small ones
+    (the jobs of a campaign differ from its base in their swept keys and seed only)."""
+    keys = list(keys)
+    tokens = [f"@silcsim-value-{k}-7919@" for k in range(len(keys))]
+    text = json.dumps(_with_values(cfg, keys, tokens), default=_json_default, **dumps)
+    marks = [json.dumps(t, **dumps) for t in tokens]
+    if any(text.count(m) != 1 for m in marks):     # cannot happen with a resolved config
+        def slow(values) -> str:
+            return json.dumps(_with_values(cfg, keys, values), default=_json_default,
+                              **dumps)
+        return slow
+    # the text between the marks, in the order they appear (sorted keys: not the keys')
+    order = sorted(range(len(keys)), key=lambda k: text.index(marks[k]))
+    pieces, at = [], 0
+    for k in order:
+        i = text.index(marks[k])
+        pieces.append(text[at:i])
+        at = i + len(marks[k])
+    pieces.append(text[at:])
+
+    def fast(values) -> str:
+        out = [pieces[0]]
+        for n, k in enumerate(order):
+            out.append(json.dumps(values[k], default=_json_default, **dumps))
+            out.append(pieces[n + 1])
+        return "".join(out)
+    return fast
 
 
 def seed_json_template(cfg: Mapping, **dumps) -> Callable[[int], str]:
     """A function seed -> json.dumps(cfg with specimen.seed = seed, **dumps), for many
     seeds at the cost of one dump (the repeats of a campaign point differ only there)."""
-    data = dict(cfg)
-    data["specimen"] = {**(data.get("specimen") or {}), "seed": _SEED_TOKEN}
-    text = json.dumps(data, default=_json_default, **dumps)
-    token = str(_SEED_TOKEN)
-    if text.count(token) != 1:     # cannot happen with a resolved config; stay exact
-        def slow(seed: int) -> str:
-            d = _plain(dict(cfg))
-            d["specimen"] = {**d["specimen"], "seed": int(seed)}
-            return json.dumps(d, **dumps)
-        return slow
-    head, tail = text.split(token)
-    return lambda seed: f"{head}{int(seed)}{tail}"
+    tpl = json_template(cfg, ["specimen.seed"], **dumps)
+    return lambda seed: tpl([int(seed)])
+
+
+def config_hash_template(cfg: Mapping, keys) -> Callable[[list], str]:
+    """values -> config_hash(cfg with the dotted `keys` set to `values`), the same 12
+    characters at the cost of a few small dumps each (json_template)."""
+    text = json_template(cfg, keys, sort_keys=True, separators=(",", ":"),
+                         ensure_ascii=True, allow_nan=False)
+    return lambda values: hashlib.sha256(text(values).encode()).hexdigest()[:12]
 
 
 def config_hash_by_seed(cfg: Mapping) -> Callable[[int], str]:
     """seed -> config_hash(cfg with specimen.seed = seed), the same 12 characters."""
-    text = seed_json_template(cfg, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
-                              allow_nan=False)
-    return lambda seed: hashlib.sha256(text(seed).encode()).hexdigest()[:12]
+    h = config_hash_template(cfg, ["specimen.seed"])
+    return lambda seed: h([int(seed)])
 
 
 class _Dumper(yaml.SafeDumper):

@@ -136,6 +136,11 @@ SCHEMA: tuple[Field, ...] = (
       "nominal radii, from which ESyS derives dt, the neighbour skin and the rod band "
       "(without them silcsim uses the packing's extreme radii, and post-fracture figures "
       "move by several per cent)", nullable=True),
+    F("specimen.geo_bond_tags", "int", [1, 2, 3], "the bond tags of a from_geo file that "
+      "are the strong, weak and interface bonds (the three bond materials: material, and "
+      "the weak phase's material.* x phases.weak_factor for the other two). ESyS writes tag "
+      "1 for its bonds, silcsim tags 1/2/3 for a two-phase specimen's families; a file with "
+      "a bond tag not listed here is refused", is_list=True, items=3),
     F("specimen.resolution", "dimensionless", 0.032, "model resolution Rmax / L (L: the "
       "specimen's length or diameter); smaller is finer", range="(0, 1)"),
     F("specimen.radius_ratio", "dimensionless", 4, "Rmax / Rmin of the packing", range=">= 1"),
@@ -320,7 +325,7 @@ def _internal_default(f: Field):
             return [parse_quantity(x, f.kind, f.key) for x in d]
         return parse_quantity(d, f.kind, f.key)
     if f.kind == "int":
-        return int(d)
+        return [int(x) for x in d] if f.is_list else int(d)
     return d
 
 

@@ -95,9 +95,7 @@ def _reach_cells(x0, x1, x2, rp, rmax, skin, lo_cell, cx, cy, cz, nx, ny, nz):
     return ax0, ax1, ay0, ay1, az0, az1
 
 
-# inlined by LLVM (forceinline), not by Numba: without Numba's parallel passes over it
-# in _search (seconds of compilation)
-@njit(cache=True, forceinline=True, error_model="numpy")
+@njit(cache=True, inline="always")
 def _cell_pairs(c, x0s, x1s, x2s, rs, ids, skin, start, nx, ny, nz, lo_cell, rmax, ci, cj,
                 base, cap, cnt):
     """Candidate pairs with a particle in cell c and the other later in c's own row or in
@@ -155,7 +153,7 @@ def _search(x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, lo_cell, rmax, pe
         c1 = min(ncell, c0 + _CELL_CHUNK)
         base = per_particle * start[c0]
         cap = per_particle * (start[c1] - start[c0])
-        m = np.int64(0)     # not a literal: _cell_pairs compiled once
+        m = 0
         for c in range(c0, c1):
             m = _cell_pairs(c, x0s, x1s, x2s, rs, order, skin, start, nx, ny, nz, lo_cell,
                             rmax, ti, tj, base, cap, m)
@@ -184,7 +182,7 @@ def build_pairs(x, r, skin, rmax):
         rs[p] = r[i]
     nchunk = max(1, (ncell + _CELL_CHUNK - 1) // _CELL_CHUNK)
     cnt = np.zeros(nchunk, dtype=np.int64)
-    per = np.int64(_PAIRS_PER_PARTICLE)     # not a literal: _search compiled once
+    per = _PAIRS_PER_PARTICLE
     rmax = max(rmax, rs.max()) if n > 0 else rmax    # the reach bounds every radius
     while True:
         ti = np.empty(per * n, dtype=np.int64)
@@ -357,8 +355,7 @@ def adjacency(n, pi, pj):
     ptr = np.zeros(n + 1, dtype=np.int64)
     idx = np.empty(2 * m, dtype=np.int64)
     side = np.empty(2 * m, dtype=np.int8)
-    fill_adjacency(pi, pj, np.full(m, -1, dtype=np.int64), np.zeros(1, dtype=np.uint8),
-                   np.bool_(False),
+    fill_adjacency(pi, pj, np.full(m, -1, dtype=np.int64), np.zeros(1, dtype=np.uint8), False,
                    ptr, idx, side)
     return ptr, idx, side
 

@@ -215,7 +215,7 @@ def intact_bonds(B, bond_ids):
         if not B.alive[b]:
             _zero_bond(b, B.load, B.crit, B.energy, B.bend)
     keep = bond_ids.copy()
-    return keep[:_keep_intact(keep, len(keep), B.alive, np.int64(0))].copy()
+    return keep[:_keep_intact(keep, len(keep), B.alive)].copy()
 
 
 @njit(cache=True, parallel=True)
@@ -279,8 +279,7 @@ def removal_unknown(nbond):
     """(failing, fails) for step_start at a run's first step: the bonds left failing by
     an earlier run are not known (-1: every bond is scanned), and room for the per-block
     counts of nbond bonds that step_forces writes for the next step."""
-    # np.int64: a literal -1 would compile step_start twice (Literal[int](-1) and int64)
-    return np.int64(-1), np.zeros(nbond // BOND_LANES + 1, dtype=np.int64)
+    return -1, np.zeros(nbond // BOND_LANES + 1, dtype=np.int64)
 
 
 @njit(cache=True)
@@ -311,7 +310,7 @@ def step_start(k, B, C, W, ball, prm, iprm, bond_ids, nbond, owner, me, failing,
     if removed > 0:
         nbond = _keep_intact(bond_ids, nbond, B.alive, first)
         if iprm[I_CONTACTS] != 0 and iprm[I_CONTACT_DELAY] == 0:
-            fill_adjacency(C.i, C.j, C.bond, B.alive, np.bool_(False), C.ptr, C.idx, C.side)
+            fill_adjacency(C.i, C.j, C.bond, B.alive, False, C.ptr, C.idx, C.side)
     return dyb, nbrk, nbond
 
 

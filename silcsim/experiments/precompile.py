@@ -52,6 +52,13 @@ def load_manifest(path: Path = MANIFEST) -> list[dict] | None:
     return doc.get("kernels")
 
 
+def pool_size() -> int:
+    """The cores this process may use (its CPU affinity: a SLURM task's allocation)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 def _dispatcher(module: str, qualname: str):
     import importlib
 
@@ -106,9 +113,7 @@ def compile_all(kinds=None, workers: int | None = None, kernels: list[dict] | No
             same = {k for k in known if k.split("-")[0] == kind.split("-")[0]}
             want |= {kind} if kind in known else (same or known)
         kernels = [e for e in kernels if want & set(e["kinds"])]
-    if workers is None:
-        workers = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                   else os.cpu_count() or 1)
+    workers = pool_size() if workers is None else workers
     if not kernels or workers < 2:
         return 0
     import multiprocessing as mp

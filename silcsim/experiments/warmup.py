@@ -27,9 +27,11 @@ from pathlib import Path
 
 from ..errors import SilcsimError
 
-# what a cold compile of one experiment took on the reference machine (2-core VM), for
-# the announcement when this machine has not compiled before
-TYPICAL_COMPILE_S = 120
+# what a cold compile took on the reference machine (2-core VM, 2026-12-22): in one
+# process, and the longest chain of calls the pool of processes cannot shorten
+# (precompile.compile_all), for the announcement when this machine has not compiled
+TYPICAL_COMPILE_S = 110
+TYPICAL_CHAIN_S = 55
 WARM_RESOLUTIONS = (0.15, 0.1, 0.08)    # coarsest first; a UCS test needs gauge layers
 WARM_STEPS = 300
 
@@ -82,7 +84,12 @@ def expected_seconds() -> float:
             continue
         if isinstance(t, (int, float)) and t > 0:
             times.append(float(t))
-    return max(times) if times else TYPICAL_COMPILE_S
+    if times:
+        return max(times)
+    from .precompile import load_manifest, pool_size
+
+    cores = pool_size() if load_manifest() else 1
+    return max(TYPICAL_CHAIN_S, TYPICAL_COMPILE_S / cores)
 
 
 def announce(echo=None) -> str:

@@ -11,7 +11,7 @@ from ..errors import ConfigError
 from .bonds import find_bonds, tag_rod_band
 from .cracks import add_cracks
 from .geo import read_geo
-from .model import Specimen
+from .model import BOND_INTERFACE, BOND_STRONG, BOND_WEAK, Specimen
 from .packing import last_stats, pack
 from .phases import assign_phases
 from .shapes import make_shape
@@ -125,6 +125,7 @@ def build_specimen(spec_cfg: dict | None, base_dir: str | os.PathLike | None = N
         path = _resolve_path("from_geo", cfg["from_geo"], base_dir)
         t0 = time.perf_counter()
         spec = read_geo(path)
+        spec.bond_material = geo_bond_materials(spec.bond_tags, cfg["geo_bond_tags"], path)
         vol = hull_volume(spec.positions, spec.radii) if spec.n_particles >= 4 else 0.0
         spec.meta.update(
             shape="geo", from_geo=str(path), r_min=spec.r_min, r_max=spec.r_max,
@@ -190,6 +191,27 @@ def build_specimen(spec_cfg: dict | None, base_dir: str | os.PathLike | None = N
     m["coordination_number"] = 2.0 * spec.n_bonds / max(spec.n_particles, 1)
     m["build_seconds"] = time.perf_counter() - t_start
     return spec
+
+
+def geo_bond_materials(bond_tags, tags, path) -> np.ndarray:
+    """The bond material of each bond of a .geo file from its tag: tags = the tags of the
+    strong, weak and interface bonds (specimen.geo_bond_tags). A tag not among them, or a
+    tag given for two families, is a ConfigError naming the key."""
+    tags = [int(t) for t in tags]
+    if len(set(tags)) != len(tags):
+        raise ConfigError(f"specimen.geo_bond_tags: {tags} gives one tag to two bond "
+                          f"materials; give three different tags (strong, weak, interface)")
+    found = np.unique(bond_tags)
+    other = [int(t) for t in found if int(t) not in tags]
+    if other:
+        raise ConfigError(
+            f"specimen.from_geo: {path} has bonds tagged {', '.join(map(str, other))}, "
+            f"which specimen.geo_bond_tags {tags} (strong, weak, interface) gives no "
+            f"material; list each of the file's bond tags there")
+    out = np.full(len(bond_tags), BOND_STRONG, dtype=np.int32)
+    for tag, mat in zip(tags, (BOND_STRONG, BOND_WEAK, BOND_INTERFACE)):
+        out[bond_tags == tag] = mat
+    return out
 
 
 def summary(spec: Specimen) -> dict:

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SilcsimError
+from ..layout import BinaryReadError, check_binary
 from .model import Specimen
 
 _ARRAYS = ("positions", "radii", "tags", "ids", "bonds", "bond_tags", "bond_material",
@@ -39,6 +40,7 @@ def load_npz(path: str | os.PathLike) -> Specimen:
     """Read a specimen written by `save_npz`."""
     path = Path(path)
     try:
+        check_binary(path, "npz")
         with np.load(path, allow_pickle=False) as z:
             if "format" not in z or str(z["format"]) != FORMAT:
                 raise SilcsimError(f"{path}: not a silcsim specimen file (.npz from save_npz)")
@@ -46,6 +48,8 @@ def load_npz(path: str | os.PathLike) -> Specimen:
             meta = json.loads(str(z["meta"]))
     except OSError as e:
         raise SilcsimError(f"cannot read specimen file {path}: {e}") from None
+    except BinaryReadError as e:
+        raise SilcsimError(f"specimen file {e}") from None
     except (ValueError, KeyError) as e:
         raise SilcsimError(f"{path}: damaged specimen file ({e})") from None
     return Specimen(meta=meta, **arrays)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from ..layout import BinaryReadError, check_binary
 from . import _kernels as K
 
 _AXES = {"x": 0, "y": 1, "z": 2}
@@ -240,7 +241,10 @@ class Mesh(Shape):
                     raise ConfigError(f"specimen.mesh: file not found: {source} "
                                       "(give the path of a closed STL/OBJ surface)")
                 try:
+                    check_binary(source, "mesh")
                     mesh = trimesh.load(source, force="mesh")
+                except BinaryReadError as e:
+                    raise ConfigError(f"specimen.mesh: {e}") from None
                 except Exception as e:  # trimesh raises many types for bad files
                     raise ConfigError(f"specimen.mesh: cannot read {source}: {e}") from None
             if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) < 4:
