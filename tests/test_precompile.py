@@ -24,12 +24,12 @@ def test_manifest_is_for_the_installed_numba_or_ignored(tmp_path):
                     "python -m silcsim.experiments.precompile --record")
     kernels = precompile.load_manifest()
     assert kernels and len(kernels) > 50
-    names = {(k["module"], k["qualname"]) for k in kernels}
     for k in kernels:
         d = precompile._dispatcher(k["module"], k["qualname"])
         assert hasattr(d, "compile"), k["qualname"]
         assert k["sigs"] and all(len(s) == len(k["sigs"][0]) for s in k["sigs"])
-        assert all(tuple(x) in names for x in k["deps"])
+        # callees are kernels too (listed, or inlined into their callers: not compiled alone)
+        assert all(hasattr(precompile._dispatcher(*x), "py_func") for x in k["deps"])
     kinds = {x for k in kernels for x in k["kinds"]}
     assert {"silc-cylinder", "ucs-cylinder", "silc-box", "silc-sphere"} <= kinds
     # the engine's entry point and the packer are listed for the demo's kind

@@ -157,6 +157,10 @@ SCHEMA: tuple[Field, ...] = (
     F("specimen.max_spheres", "int", 2_000_000, "refuse a specimen that would pack more "
       "spheres than this (~2 kB each in a run): a guard against a resolution typo",
       range=">= 10"),
+    F("specimen.packer", "enum", "silcsim", "who packs the spheres: silcsim (its own "
+      "insertion packer) or gengeo (GenGeo's InsertGenerator3D, the thesis's packer, for a "
+      "box, cylinder or sphere; needs python3-gengeo: docs/reproduction.md, 'Packings')",
+      choices=("silcsim", "gengeo")),
     F("specimen.insert_fails", "int", 10000, "packing: consecutive failed insertions after "
       "which the packer stops (more: denser, slower)", range=">= 1"),
     F("specimen.cracks.count", "int", 0, "number of cracks", range=">= 0"),

@@ -10,6 +10,7 @@ import numpy as np
 from ..errors import ConfigError
 from .bonds import find_bonds, tag_rod_band
 from .cracks import add_cracks
+from .gengeo_packer import pack_gengeo
 from .geo import read_geo
 from .model import BOND_INTERFACE, BOND_STRONG, BOND_WEAK, Specimen
 from .packing import last_stats, pack
@@ -149,8 +150,13 @@ def build_specimen(spec_cfg: dict | None, base_dir: str | os.PathLike | None = N
                 f"{cfg['max_spheres'] * 2 / 1e6:,.0f} GB); use a coarser {key} or raise "
                 f"specimen.max_spheres")
         fails = cfg["insert_fails"]
-        pos, rad = pack(shape, r_min, r_max, seed, max_fails=fails)
-        st = last_stats()
+        if cfg["packer"] == "gengeo":
+            t0 = time.perf_counter()
+            pos, rad = pack_gengeo(shape, r_min, r_max, seed, fails)
+            st = {"seconds": time.perf_counter() - t0, "n_seeds": 0, "tries": 0}
+        else:
+            pos, rad = pack(shape, r_min, r_max, seed, max_fails=fails)
+            st = last_stats()
         if len(rad) < 10:
             key = "r_max" if cfg.get("r_max") is not None else "resolution"
             raise ConfigError(f"specimen.{key}: only {len(rad)} spheres fit in this "
@@ -171,7 +177,7 @@ def build_specimen(spec_cfg: dict | None, base_dir: str | os.PathLike | None = N
             "radius_ratio": r_max / r_min, "seed": seed, "volume_mm3": shape.volume,
             "volume_source": "shape", "y_shift_mm": dy, "pack_seconds": st["seconds"],
             "bond_seconds": t_bond, "n_seeds": st["n_seeds"], "pack_tries": st["tries"],
-            "insert_fails": fails, "bond_tolerance": tol})
+            "insert_fails": fails, "bond_tolerance": tol, "packer": cfg["packer"]})
         spec = tag_rod_band(spec, rod_d * r_max)
     spec.meta["coordination_number_intact"] = 2.0 * spec.n_bonds / max(spec.n_particles, 1)
     if grade > 0:
