@@ -15,12 +15,12 @@ from __future__ import annotations
 RATE_PER_CORE = 2.5e6
 
 
-def job_cost(cfg: dict, rate: float = RATE_PER_CORE) -> dict:
+def job_cost(cfg: dict, rate: float = RATE_PER_CORE, specimens: dict | None = None) -> dict:
     """Estimated spheres, integrated steps, particle-steps and core-hours of one job
     (experiments.estimate.run_size at `rate` particle-steps per second per core)."""
     from ..experiments.estimate import run_size
 
-    size = run_size(cfg)
+    size = run_size(cfg, specimens)
     return dict(size, core_hours=size["particle_steps"] / rate / 3600.0)
 
 
@@ -29,11 +29,12 @@ def campaign_cost(jobs, rate: float = RATE_PER_CORE) -> dict:
     spheres per job (min / max)."""
     # repeats of a point differ only in their seeds: one estimate per point
     per_point: dict = {}
+    specimens: dict = {}      # grid points that share a specimen section: one estimate
     costs = []
     for j in jobs:
         key = (j.point, getattr(j, "mpi_ranks", 1))
         if key not in per_point:
-            per_point[key] = job_cost(j.config, rate)
+            per_point[key] = job_cost(j.config, rate, specimens)
         costs.append(per_point[key])
     if not costs:
         return dict(jobs=0, core_hours=0.0, core_hours_min=0.0, core_hours_max=0.0,

@@ -571,9 +571,10 @@ def expand(camp: Campaign) -> list[Job]:
     jobs_dir = camp.output / JOBS_DIR
     templates = _BaseJson(base_cfg, list(dict.fromkeys([*camp.swept_keys, "specimen.seed"]))) \
         if base_cfg is not None else None
+    memo: dict = {}
     for p, vals in enumerate(_points(camp)):
         try:
-            cfg = resolve_changed(base_cfg, vals) if base_cfg is not None else None
+            cfg = resolve_changed(base_cfg, vals, memo) if base_cfg is not None else None
             from_base = cfg is not None     # differs from the base in the swept keys only
             if cfg is None:
                 cfg = resolve(_apply(base, vals))

@@ -536,13 +536,14 @@ def resolve(raw) -> dict:
     return out
 
 
-def resolve_changed(base: dict, changes: Mapping) -> dict | None:
+def resolve_changed(base: dict, changes: Mapping, memo: dict | None = None) -> dict | None:
     """resolve() of a raw config whose resolution is `base`, with the dotted keys of
     `changes` (raw values) laid over it: only those values converted, then the cross
     checks. The sections not changed are shared with `base` (treat the result as
     read-only). None where it cannot be done that way (a key that is not a single field,
-    material.macro in play): call resolve() on the whole raw config then. A campaign of
-    10^5 grid points resolves ~20x faster this way."""
+    material.macro in play): call resolve() on the whole raw config then. `memo`: a dict
+    kept across the calls of one campaign (converted values by key and raw value). A
+    campaign of 10^5 grid points resolves ~20x faster this way."""
     macro = base.get("material", {}).get("macro") or {}
     if any(v is not None for v in macro.values()):
         return None
@@ -556,7 +557,17 @@ def resolve_changed(base: dict, changes: Mapping) -> dict | None:
         for part in parts[:-1]:         # copy the path down to the changed value
             node[part] = dict(node[part])
             node = node[part]
-        node[parts[-1]] = _convert(f, value)
+        v = None
+        try:        # the same value of a key converts to the same result (a grid's values)
+            mk = (key, type(value), value)
+            v = memo[mk] if memo is not None and mk in memo else None
+        except TypeError:            # a list value: not hashable, converted each time
+            mk = None
+        if v is None:
+            v = _convert(f, value)
+            if memo is not None and mk is not None and not isinstance(v, list):
+                memo[mk] = v
+        node[parts[-1]] = v
     _cross_checks(out)
     return out
 

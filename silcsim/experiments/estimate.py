@@ -69,12 +69,20 @@ def _specimen(cfg: dict) -> tuple[float, float, float, float]:
     return estimated_spheres(shape.volume, rmax), rmin, rmax, float(hi[1] - lo[1])
 
 
-def run_size(cfg: dict) -> dict:
+def run_size(cfg: dict, specimens: dict | None = None) -> dict:
     """Estimated spheres, time step, simulated time, integrated steps and particle-steps
-    of one run of the resolved config `cfg`."""
+    of one run of the resolved config `cfg`. `specimens`: a memo of _specimen by the
+    identity of the specimen section, for the jobs of a campaign that share it."""
     from ..engine import time_step
 
-    n, rmin, rmax, height = _specimen(cfg)
+    if specimens is None:
+        n, rmin, rmax, height = _specimen(cfg)
+    else:
+        key = id(cfg["specimen"])
+        hit = specimens.get(key)
+        if hit is None or hit[0] is not cfg["specimen"]:
+            hit = specimens[key] = (cfg["specimen"], _specimen(cfg))
+        n, rmin, rmax, height = hit[1]
     m, run = cfg["material"], cfg["run"]
     dt = run["dt"] or time_step(m["density"], rmin, rmax, m["youngs_modulus"],
                                 run["dt_factor"])
