@@ -31,8 +31,14 @@ def _size_class_columns(study: Study) -> list:
 def _class_label(cols: list, key: tuple) -> str:
     if not cols:
         return "all specimens"
-    return ", ".join(f"{c.split('.')[-1]} {v:g}" if isinstance(v, (int, float, np.number))
-                     else f"{c.split('.')[-1]} {v}" for c, v in zip(cols, key))
+    def one(c, v):
+        name = c.split(".")[-1]
+        if not isinstance(v, (int, float, np.number)):
+            return f"{name} {v}"
+        if c.endswith("phases.grade"):      # a fraction in the tables, % in the figures
+            return f"grade {100 * float(v):g} %"
+        return f"{name} {v:g}"
+    return ", ".join(one(c, v) for c, v in zip(cols, key))
 
 
 def _pm(v, se, fmt="{:.3g}") -> str:
