@@ -33,6 +33,7 @@ from ..config.loader import (
     read_mapping,
     resolve_changed,
     seed_json_template,
+    shown_key,
 )
 from ..config.schema import PATH_KEYS
 from ..config.units import kind_name as _kind
@@ -203,7 +204,8 @@ def _written(v) -> str:
 def _unknown_key(where: str, name: str, valid) -> str:
     close = difflib.get_close_matches(str(name), list(valid), n=1, cutoff=0.6)
     hint = f"did you mean {where}{close[0]}?" if close else f"valid keys: {', '.join(valid)}"
-    return f"{where}{name}: unknown {('campaign' if not where else 'slurm')} key; {hint}"
+    return (f"{where}{shown_key(name)}: unknown {('campaign' if not where else 'slurm')} "
+            f"key; {hint}")
 
 
 # ---------------------------------------------------------------- loading

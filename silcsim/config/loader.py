@@ -282,8 +282,15 @@ def _join(prefix: str, name: str) -> str:
     return f"{prefix}.{name}" if prefix else name
 
 
+def shown_key(name) -> str:
+    """A key as an error message shows it: as written, or quoted (repr) where it holds a
+    line break or another unprintable character (the message stays one line)."""
+    name = str(name)
+    return name if name.isprintable() else repr(name)
+
+
 def _unknown(prefix: str, name: str) -> ConfigError:
-    full = _join(prefix, name)
+    full = _join(prefix, shown_key(name))
     siblings = _CHILDREN[prefix]
     close = difflib.get_close_matches(name, siblings, n=1, cutoff=0.6)
     if close:
