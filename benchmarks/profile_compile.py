@@ -38,20 +38,14 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             run_job(cfg, os.path.join(tmp, "run"), progress=False)
         t_run = time.perf_counter() - t1
-    # exclusive time: a compile's span minus the spans of compiles nested inside it
-    stack, excl, count = [], {}, {}
-    for ts, e in rec.buffer:
-        name = getattr(e.data.get("dispatcher"), "py_func", None)
-        name = f"{name.__module__.split('.')[-1]}.{name.__qualname__}" if name else "?"
-        if e.is_start:
-            stack.append([name, ts, 0.0])
-        else:
-            n, start, inner = stack.pop()
-            span = ts - start
-            excl[n] = excl.get(n, 0.0) + span - inner
-            count[n] = count.get(n, 0) + 1
-            if stack:
-                stack[-1][2] += span
+    from silcsim.experiments.precompile import compile_spans
+
+    excl, count = {}, {}
+    for d, _caller, own in compile_spans(rec.buffer):
+        f = getattr(d, "py_func", None)
+        n = f"{f.__module__.split('.')[-1]}.{f.__qualname__}" if f else "?"
+        excl[n] = excl.get(n, 0.0) + own
+        count[n] = count.get(n, 0) + 1
     total = sum(excl.values())
     print(f"import {t_import:.1f} s, run {t_run:.1f} s, compiling {total:.1f} s "
           f"in {sum(count.values())} compiles of {len(excl)} kernels", file=sys.stderr)

@@ -141,6 +141,23 @@ def compile_all(kinds=None, workers: int | None = None, kernels: list[dict] | No
     return len(done)
 
 
+def compile_spans(buffer):
+    """(dispatcher, the dispatcher whose compile it ran inside or None, seconds without
+    the compiles nested in it) for each compile of a numba:compile event recorder's
+    buffer."""
+    stack = []
+    for ts, e in buffer:
+        d = e.data.get("dispatcher")
+        if e.is_start:
+            stack.append([d, ts, 0.0])
+            continue
+        d, start, inner = stack.pop()
+        span = ts - start
+        if stack:
+            stack[-1][2] += span
+        yield d, stack[-1][0] if stack else None, span - inner
+
+
 def record(config: str, overrides=(), cache_is_empty: bool = False) -> list[dict]:
     """Run a config's warm-up copy in this process and list every silcsim kernel it
     compiled: its signatures, the kernels it calls, its compile time without theirs and
@@ -162,23 +179,14 @@ def record(config: str, overrides=(), cache_is_empty: bool = False) -> list[dict
         return (f.__module__, f.__qualname__) if f is not None and \
             f.__module__.startswith("silcsim.") else None
 
-    stack, seconds, disps, nested = [], {}, {}, {}
-    for ts, e in rec.buffer:
-        d = e.data.get("dispatcher")
-        if e.is_start:
-            stack.append([d, ts, 0.0])
-            continue
-        d, start, inner = stack.pop()
-        span = ts - start
+    seconds, disps, nested = {}, {}, {}
+    for d, caller, own in compile_spans(rec.buffer):
         n = name(d)
-        if stack:
-            stack[-1][2] += span
-            caller = name(stack[-1][0])
-            if n and caller:          # compiled inside its caller: a call
-                nested.setdefault(caller, set()).add(n)
         if n is None:
             continue
-        seconds[n] = seconds.get(n, 0.0) + span - inner
+        if name(caller):              # compiled inside its caller: a call
+            nested.setdefault(name(caller), set()).add(n)
+        seconds[n] = seconds.get(n, 0.0) + own
         disps[n] = d
     kernels = []
     for n, d in disps.items():
