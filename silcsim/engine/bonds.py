@@ -496,20 +496,20 @@ def _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, 
         a[_A_R2, t] = r[j]
         mixed |= mat[b] != m0
         mine[t] = owner[i] == me
+    # each lane's material values staged beside its inputs: one inlined copy of the
+    # lane code serves both the usual one-material blocks and the mixed ones
     if mixed:
-        # the block's bonds are of several materials: their values per lane
         for t in range(m):
             for k in range(_N_IN - _S_MAT):
                 a[_S_MAT + k, t] = mrow[mat[ids[lo + t]], k]
-        for t in range(m):
-            _lane_outputs(a, t, o, a[_S_MAT, t], a[_S_MAT + 1, t], a[_S_MAT + 2, t],
-                          a[_S_MAT + 3, t], a[_S_MAT + 4, t], a[_S_MAT + 5, t])
     else:
-        # one material (the usual case): its values for every lane, unstaged
-        Y, G, iY, iG, iC, iCT = (mrow[m0, 0], mrow[m0, 1], mrow[m0, 2], mrow[m0, 3],
-                                 mrow[m0, 4], mrow[m0, 5])
-        for t in range(m):
-            _lane_outputs(a, t, o, Y, G, iY, iG, iC, iCT)
+        for k in range(_N_IN - _S_MAT):
+            v = mrow[m0, k]
+            for t in range(m):
+                a[_S_MAT + k, t] = v
+    for t in range(m):
+        _lane_outputs(a, t, o, a[_S_MAT, t], a[_S_MAT + 1, t], a[_S_MAT + 2, t],
+                      a[_S_MAT + 3, t], a[_S_MAT + 4, t], a[_S_MAT + 5, t])
     # the few lanes the vector path does not cover (large angles, broken bonds)
     # recomputed by the scalar function, whose values go back into the lanes' outputs
     nsc = 0
@@ -584,6 +584,24 @@ def _block_scratch():
     block: allocated once per part, not per block (four heap calls per 128 bonds)."""
     return (np.empty((_N_IN, BOND_LANES)), np.empty((_N_OUT, BOND_LANES)),
             np.empty(BOND_LANES, dtype=np.int64), np.empty(BOND_LANES, dtype=np.bool_))
+
+
+# blocks per part on the all-rows path (every bond stores its row, so any split will do)
+_ROW_BLOCKS = 8
+
+
+@njit(cache=True, forceinline=True, error_model="numpy")
+def _bond_part(first, last, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
+               benergy, bbend, record, fields, owner, me, epart, mrow, direct, gather, Fp, Mp):
+    """The blocks first..last-1 of bond_forces, one thread's part. Its own kernel, so that
+    the inlined block code is compiled outside Numba's parallel passes (which take
+    seconds over it); LLVM inlines it into the thread's loop, where the arrays are
+    known not to alias."""
+    a, o, sc, mine = _block_scratch()
+    for blk in range(first, last):
+        _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, benergy,
+                    bbend, record, fields, owner, me, epart, mrow, direct, gather, Fp, Mp,
+                    a, o, sc, mine)
 
 
 @njit(cache=True)
@@ -688,17 +706,15 @@ def bond_forces(ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit, bener
         mrow[k, 4] = 1.0 / mat_prm[k, M_C]
         mrow[k, 5] = 1.0 / mat_prm[k, M_CT]
     # one loop for both paths, so the block code is compiled once: the all-rows path
-    # (empty bounds) is the parts path with one block per part, storing every row
+    # (empty bounds) is the parts path with _ROW_BLOCKS blocks per part, storing every row
     direct = len(bounds) > 1
-    nparts = len(bounds) - 1 if direct else nblk
+    nparts = len(bounds) - 1 if direct else (nblk + _ROW_BLOCKS - 1) // _ROW_BLOCKS
     for t in prange(nparts):
-        a, o, sc, mine = _block_scratch()
         if direct:
             first = bounds[t] // BOND_LANES
             last = (bounds[t + 1] + BOND_LANES - 1) // BOND_LANES
         else:
-            first, last = t, t + 1
-        for blk in range(first, last):
-            _bond_block(blk, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
-                        benergy, bbend, record, fields, owner, me, epart, mrow, direct,
-                        gather, Fp, Mp, a, o, sc, mine)
+            first, last = t * _ROW_BLOCKS, min(nblk, (t + 1) * _ROW_BLOCKS)
+        _bond_part(first, last, ids, x, q, r, bi, bj, bD, mat, mat_prm, alive, load, crit,
+                   benergy, bbend, record, fields, owner, me, epart, mrow, direct, gather,
+                   Fp, Mp)

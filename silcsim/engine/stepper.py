@@ -218,33 +218,25 @@ def intact_bonds(B, bond_ids):
     return keep[:_keep_intact(keep, len(keep), B.alive)].copy()
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def remove_failed_bonds(k, B, bond_ids, owner, me):
     """Bonds whose criterion exceeded 1 in the previous step are removed at the start of
     step k (docs/model.md §3), their rows zeroed. Returns (how many of them have their first
-    particle owned by `me`, how many there were)."""
-    nb = len(bond_ids)
-    nch = (nb + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
-    cnt = np.zeros(max(nch, 1), dtype=np.int64)
-    tot = np.zeros(max(nch, 1), dtype=np.int64)
-    # arrays out of the named tuple first: numba drops writes through its fields in prange
-    alive, brk, bi = B.alive, B.break_step, B.i
-    load, crit, benergy, bbend = B.load, B.crit, B.energy, B.bend
-    for c in prange(nch):
-        m = 0
-        t = 0
-        for s in range(c * PARTICLE_CHUNK, min(nb, (c + 1) * PARTICLE_CHUNK)):
-            b = bond_ids[s]
-            if alive[b] == BOND_FAILING:
-                alive[b] = BOND_BROKEN
-                brk[b] = k
-                _zero_bond(b, load, crit, benergy, bbend)
-                t += 1
-                if owner[bi[b]] == me:
-                    m += 1
-        cnt[c] = m
-        tot[c] = t
-    return cnt.sum(), tot.sum()
+    particle owned by `me`, how many there were). A scan of every bond, at a run's first
+    step only (remove_failed_in_blocks after it): serial, which compiles in a fraction
+    of a parallel kernel's time."""
+    m = 0
+    t = 0
+    for s in range(len(bond_ids)):
+        b = bond_ids[s]
+        if B.alive[b] == BOND_FAILING:
+            B.alive[b] = BOND_BROKEN
+            B.break_step[b] = k
+            _zero_bond(b, B.load, B.crit, B.energy, B.bend)
+            t += 1
+            if owner[B.i[b]] == me:
+                m += 1
+    return m, t
 
 
 @njit(cache=True)
