@@ -7,6 +7,7 @@
 - Tavares's breakage probability: a log-normal distribution of specific fracture energy
   (median E50, spread sigma) per size, and E50(d) = Einf (1 + (d0 / d)^phi);
 - Tavares & King's damage accumulation over repeated impacts;
+- Vogel & Peukert's breakage probability S = 1 - exp(-fMat x k (W - Wmin)) and its fit;
 - liberation: each fragment's weak-phase content and the liberation spectrum.
 
 Units: mm, g, mJ; specific energies in J/kg (= mJ/g) or kWh/t as the names say.
@@ -27,6 +28,7 @@ __all__ = [
     "fit_e50_size", "tk_damage_increment", "tk_damage_sequence", "fit_tk_gamma",
     "stiffness_damage", "fragment_phase_content", "liberation_spectrum",
     "LIBERATION_CLASSES", "impacts_to_break", "energy_for_t10", "fit_tavares_king",
+    "vogel_peukert_probability", "fit_vogel_peukert",
 ]
 
 #: the t-values reported per run: t2, t4, t10, t25, t50, t75
@@ -382,3 +384,79 @@ def energy_for_t10(t10_pct, A, b):
     if not (0 <= t10_pct < A and b > 0):
         return math.nan
     return -math.log(1.0 - t10_pct / A) / b
+
+
+# ------------------------------------------------------------ Vogel & Peukert model
+def vogel_peukert_probability(W_J_per_kg, size_mm, f_mat, W_min_J_per_kg, impacts=1):
+    """Vogel & Peukert's breakage probability S = 1 - exp(-f_mat x k (W - W_min)) (0 below
+    W_min): W the specific kinetic energy of an impact (J/kg), x the particle size (here
+    in mm, converted to m: f_mat in kg J^-1 m^-1 as they report it), k the impacts."""
+    W = np.asarray(W_J_per_kg, dtype=float)
+    x_m = np.asarray(size_mm, dtype=float) * 1e-3
+    z = f_mat * x_m * impacts * np.maximum(W - W_min_J_per_kg, 0.0)
+    return -np.expm1(-z)
+
+
+def fit_vogel_peukert(W_J_per_kg, broken, size_mm, impacts=1) -> dict:
+    """Maximum-likelihood fit of f_mat and W_min (vogel_peukert_probability) to impacts
+    at one size: one row per specimen, `broken` whether its impact(s) at W broke it.
+    Standard errors from the observed information (the inverse Hessian of the negative
+    log-likelihood). Needs a broken and an unbroken specimen, else NaN parameters; W_min
+    is bounded by the lowest energy that broke one."""
+    W = np.asarray(W_J_per_kg, dtype=float).ravel()
+    y = np.asarray(broken, dtype=bool).ravel()
+    if W.size != y.size:
+        raise ValueError("energies and outcomes differ in length")
+    ok = np.isfinite(W)
+    W, y = W[ok], y[ok]
+    x_m = float(size_mm) * 1e-3 * impacts
+    nan = dict(f_mat=math.nan, f_mat_se=math.nan, W_min=math.nan, W_min_se=math.nan,
+               n=int(W.size), n_broken=int(y.sum()), size_mm=float(size_mm))
+    if not (y.any() and (~y).any()):
+        return nan
+    w_hi = float(W[y].min())                  # S(W) = 0 at and below W_min
+
+    def nll(p):
+        lf, wmin = p
+        z = math.exp(lf) * x_m * np.maximum(W - wmin, 0.0)
+        # broken: log(1 - e^-z); unbroken: -z
+        with np.errstate(divide="ignore"):
+            lb = np.log(-np.expm1(-z[y]))
+        if not np.all(np.isfinite(lb)):
+            return 1e300
+        return float(z[~y].sum() - lb.sum())
+
+    from scipy.optimize import minimize
+    best = None
+    spread = max(float(np.ptp(W)), 1e-12)
+    for frac in (0.0, 0.5, 0.9):
+        w0 = float(W.min()) - spread * 0.1 if frac == 0.0 else frac * w_hi
+        w0 = min(w0, w_hi * (1 - 1e-9))
+        f0 = 1.0 / (x_m * max(float(np.median(W)) - w0, 1e-12))
+        r = minimize(nll, (math.log(f0), w0), method="Nelder-Mead",
+                     options=dict(xatol=1e-10, fatol=1e-12, maxiter=20000))
+        if best is None or r.fun < best.fun:
+            best = r
+    lf, wmin = float(best.x[0]), min(float(best.x[1]), w_hi)
+    f_mat = math.exp(lf)
+    # observed information in (f_mat, W_min) by central differences
+    p = np.array([f_mat, wmin])
+    h = np.array([f_mat * 1e-4, max(abs(wmin), spread) * 1e-5])
+
+    def nll_direct(q):
+        return nll((math.log(max(q[0], 1e-300)), q[1]))
+
+    H = np.empty((2, 2))
+    for a in range(2):
+        for b in range(2):
+            ea = np.eye(2)[a] * h[a]
+            eb = np.eye(2)[b] * h[b]
+            H[a, b] = (nll_direct(p + ea + eb) - nll_direct(p + ea - eb)
+                       - nll_direct(p - ea + eb) + nll_direct(p - ea - eb)) / (4 * h[a] * h[b])
+    try:
+        cov = np.linalg.inv(H)
+        se = np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
+    except np.linalg.LinAlgError:
+        se = np.array([math.nan, math.nan])
+    return dict(f_mat=f_mat, f_mat_se=float(se[0]), W_min=wmin, W_min_se=float(se[1]),
+                n=int(W.size), n_broken=int(y.sum()), size_mm=float(size_mm))

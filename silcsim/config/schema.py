@@ -109,13 +109,20 @@ SECTIONS: dict[str, str] = {
     "output": "What is written besides the summary table.",
     "platens": "Virtual UCS / direct-tension tests only (experiment: ucs or tension): "
                "the two loading platens.",
+    "anvil": "Drop-weight and target-impact tests only (experiment: drop_weight or "
+             "target_impact): the rigid plate y = 0 the specimen lies on, or is thrown "
+             "against; it meets every sphere (and the weight) with a frictional contact.",
+    "target": "Target-impact test only (experiment: target_impact): how the specimen is "
+              "thrown at the anvil plate.",
 }
 
 SCHEMA: tuple[Field, ...] = (
     # ---- top level
-    F("experiment", "enum", "silc", "which virtual test to run: the impact test, or a "
-      "calibration test (uniaxial compression / direct tension between platens)",
-      choices=("silc", "ucs", "tension")),
+    F("experiment", "enum", "silc", "which virtual test to run: the impact test (silc), a "
+      "calibration test (uniaxial compression / direct tension between platens), a "
+      "drop-weight test (the ball as a free weight onto the specimen on an anvil) or a "
+      "target-impact test (the specimen thrown at the anvil plate); docs/breakage.md",
+      choices=("silc", "ucs", "tension", "drop_weight", "target_impact")),
     F("name", "str", None, "free label copied into the results (null: none)", nullable=True),
     # ---- specimen
     F("specimen.shape", "enum", "cylinder", "specimen geometry (mesh: a closed STL/OBJ "
@@ -218,6 +225,10 @@ SCHEMA: tuple[Field, ...] = (
       range=">= 0"),
     F("ball.speed", "velocity", None, "explicit impact speed, overriding drop_height "
       "(null: sqrt(2 g h))", range="> 0", nullable=True),
+    F("ball.specific_energy", "specific_energy", None, "drop-weight test: the weight's "
+      "energy at impact per unit specimen mass (the JK test's Ecs, e.g. 1 kWh/t); sets the "
+      "impact speed from the specimen's mass, overriding drop_height and speed (null: "
+      "from them)", range="> 0", nullable=True),
     F("ball.gap", "length", "0.2 mm", "initial gap between the ball and the top of the "
       "specimen", range=">= 0"),
     F("ball.stiffness_factor", "dimensionless", 4.0, "ball contact k = factor x Yb x pi x r "
@@ -259,6 +270,10 @@ SCHEMA: tuple[Field, ...] = (
     F("run.stop_quiet_time", "time", "0.02 ms", "a dynamic ball has left the specimen "
       "when it has not touched it for this long (rebound; repeated impacts)",
       range=">= 0"),
+    F("run.stop_quiet_energy", "dimensionless", 0.01, "drop-weight adaptive stop: the "
+      "weight has come to rest when its kinetic energy is below this fraction of the input "
+      "(or it has rebounded clear of the specimen), and bonds no longer break "
+      "(stop_rate_fraction over stop_rate_window)", range="(0, 1)"),
     F("run.record_every", "int", 1, "steps between recorded time-series samples",
       range=">= 1"),
     F("run.threads", "int", 0, "worker threads (0: all cores)", range=">= 0"),
@@ -298,6 +313,23 @@ SCHEMA: tuple[Field, ...] = (
       "of Eq. 4.6 per sphere, broken bonds; empty: none)", range=">= 0", is_list=True),
     F("output.timeseries", "bool", True, "write timeseries.parquet"),
     # ---- platens (calibration)
+    F("anvil.stiffness_factor", "dimensionless", 0.5, "normal contact k = factor x Yb x pi "
+      "x r per sphere (0.5: the spheres' own contact law against a sphere of the same "
+      "radius); the weight meets the plate with factor x Yb x pi x ball.radius",
+      range="> 0"),
+    F("anvil.friction", "dimensionless", None, "static friction coefficient of the plate's "
+      "contacts (null: material.friction)", range=">= 0", nullable=True),
+    F("anvil.friction_dynamic", "dimensionless", None, "sliding friction coefficient "
+      "(null: anvil.friction)", range=">= 0", nullable=True),
+    F("target.speed", "velocity", "20 m/s", "speed of the specimen towards the plate",
+      range="> 0"),
+    F("target.spin", "frequency", "0 1/ms", "angular velocity of the specimen about z, in "
+      "rad per unit time (a rotor's spin: 1000 1/s = 1000 rad/s)", range=">= 0"),
+    F("target.gap", "length", "0.05 mm", "gap between the specimen and the plate at the "
+      "start (the flight before is not simulated)", range=">= 0"),
+    F("run.duration_factor", "dimensionless", 5.0, "drop-weight / target-impact: the run's "
+      "cap when run.duration is null, in units of the time the weight (or the specimen) "
+      "needs to travel the specimen's height at impact speed", range="> 0"),
     F("platens.speed", "velocity", "0.25 m/s", "relative speed of the two platens", range="> 0"),
     F("platens.ramp_steps", "int", 10000, "steps over which the platens accelerate to that "
       "speed", range=">= 0"),

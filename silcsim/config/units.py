@@ -34,6 +34,7 @@ DIMENSIONS: dict[str, tuple[_Dims, str, str, tuple[str, ...]]] = {
     "force": ((1, 1, -2), "N", "0.519 kN", ("N", "kN", "mN")),
     "frequency": ((0, 0, -1), "kHz (= 1/ms)", "100 kHz", ("kHz", "Hz", "MHz", "1/ms", "1/s")),
     "energy": ((1, 2, -2), "mJ (= N mm)", "1.5 mJ", ("mJ", "J", "N mm", "uJ")),
+    "specific_energy": ((0, 2, -2), "J/kg (= mJ/g)", "1 kWh/t", ("J/kg", "kWh/t", "mJ/g")),
     "dimensionless": ((0, 0, 0), "plain number", "0.25", ("%",)),
 }
 
@@ -55,6 +56,8 @@ _SYMBOLS: dict[str, tuple[float, _Dims, bool]] = {
     "Pa": (1e-6, (1, -1, -2), True),
     "bar": (0.1, (1, -1, -2), False),
     "J": (1e3, (1, 2, -2), True),
+    "W": (1.0, (1, 2, -3), True),          # J/s = mJ/ms
+    "Wh": (3.6e6, (1, 2, -2), True),
     "Hz": (1e-3, (0, 0, -1), True),
     "cc": (1e3, (0, 3, 0), False),         # cubic centimetre
     "%": (1e-2, (0, 0, 0), False),

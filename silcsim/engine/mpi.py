@@ -58,6 +58,7 @@ from .simulation import SMALL_SYSTEM, Simulation
 from .state import (
     I_CONTACT_DELAY,
     I_CONTACTS,
+    I_ROD_FRICTION,
     I_ROD_REBOND,
     IS_JOIN,
     IS_REBUILD,
@@ -143,6 +144,11 @@ def distribute(sim: Simulation, axes: str = "x", comm=None) -> Simulation:
     comm = world() if comm is None else comm
     if comm is None or comm.Get_size() < 2:
         return sim
+    if sim.iprm[I_ROD_FRICTION]:
+        # the plate's tangential springs would have to move with their particles
+        raise SimulationError("a frictional anvil or target plate (experiment: drop_weight, "
+                              "target_impact) runs on one MPI rank only; run it without "
+                              "mpiexec/srun ranks (threads: run.threads)")
     return ParallelSimulation.from_simulation(sim, comm, axes)
 
 

@@ -27,6 +27,7 @@ from .state import (
     I_CONTACT_DELAY,
     I_CONTACTS,
     I_ROD_CONTACT,
+    I_ROD_FRICTION,
     I_ROD_REBOND,
     IS_BROKEN,
     IS_REBUILD,
@@ -39,6 +40,7 @@ from .state import (
     N_ISTATE,
     N_LOAD,
     N_PRM,
+    P_BALL_ANVIL_K,
     P_BALL_M,
     P_BALL_R,
     P_BALL_RAMP,
@@ -52,6 +54,9 @@ from .state import (
     P_MU_S,
     P_RMAX,
     P_ROD_BAND,
+    P_ROD_KS,
+    P_ROD_MU_D,
+    P_ROD_MU_S,
     P_SKIN,
     P_WALL_RAMP,
     RED_W,
@@ -85,6 +90,12 @@ class Rod:
     contact: bool = True            # repulsive plane for the others
     esys_rebond: bool = False       # ESyS: re-pick glued set among tagged at each rebuild
     tagged: np.ndarray | None = None  # (N,) bool, eligible set for esys_rebond
+    # an anvil / target plate: Coulomb friction (static, sliding) on the contact, with a
+    # tangential spring shear_ratio x the normal one; None: frictionless (the SILC rod)
+    friction: float | None = None
+    friction_dynamic: float | None = None
+    shear_ratio: float = 0.4
+    ball_stiffness: float = 0.0     # N/mm: a dynamic ball's spring against the plane (0: none)
 
 
 @dataclass
@@ -210,7 +221,8 @@ def make_walls(x, r, rod: Rod | None, ball: Ball | None, platens: Platens | None
         top_bonded = ((x[:, 1] > hi - platens.band) & (rod_bonded == 0)).astype(np.uint8)
         sign = {"compression": 1.0, "tension": -1.0}[platens.mode]
         wall_v[:] = (0.5 * sign * platens.speed, -0.5 * sign * platens.speed)
-    walls = Walls(rod_k, rod_bonded, rod_tagged, ball_k, top_bonded, np.zeros(2), wall_v)
+    walls = Walls(rod_k, rod_bonded, rod_tagged, ball_k, top_bonded, np.zeros(2), wall_v,
+                  np.zeros((n, 3)))
     return walls, ballstate, mode
 
 
@@ -234,12 +246,19 @@ def make_parameters(dt, gravity, skin, rmax, cm: Material, ke_limit, rod, ball, 
         prm[P_BALL_RAMP] = ball.ramp_steps
     if rod is not None:
         prm[P_ROD_BAND] = rod.bond_distance
+        if rod.friction is not None:
+            prm[P_ROD_MU_S] = rod.friction
+            prm[P_ROD_MU_D] = (rod.friction if rod.friction_dynamic is None
+                               else rod.friction_dynamic)
+            prm[P_ROD_KS] = rod.shear_ratio
+        prm[P_BALL_ANVIL_K] = rod.ball_stiffness
     if platens is not None:
         prm[P_WALL_RAMP] = platens.ramp_steps
     iprm = np.zeros(N_IPRM, dtype=np.int64)
     iprm[I_BALL_MODE] = mode
     iprm[I_ROD_CONTACT] = int(rod is not None and rod.contact)
     iprm[I_ROD_REBOND] = int(rod is not None and rod.esys_rebond)
+    iprm[I_ROD_FRICTION] = int(rod is not None and rod.friction is not None)
     iprm[I_CONTACTS] = int(bool(contacts))
     iprm[I_CONTACT_DELAY] = int(contact_after_break == "rebuild")
     return prm, iprm

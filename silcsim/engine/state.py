@@ -62,17 +62,23 @@ class Walls(NamedTuple):
     top_bonded: np.ndarray  # (N,) uint8, glued to the top platen (UCS / tension tests)
     wall_d: np.ndarray      # (2,) displacement along y of the rod/bottom platen and the top
     wall_v: np.ndarray      # (2,) their target velocities (reached after P_WALL_RAMP steps)
+    rod_T: np.ndarray       # (N,3) tangential spring of a frictional rod/anvil contact
 
 
 # float parameters (prm)
+# (P_ROD_MU_S, P_ROD_MU_D: friction of the rod/anvil plane; P_ROD_KS: its tangential
+# stiffness over its normal one; P_BALL_ANVIL_K: the ball's contact with that plane)
 (P_DT, P_GX, P_GY, P_GZ, P_SKIN, P_RMAX, P_CY, P_CNU, P_MU_S, P_MU_D, P_BALL_R, P_BALL_M,
- P_BALL_V0, P_BALL_RAMP, P_ROD_BAND, P_KE_LIMIT, P_WALL_RAMP) = range(17)
-N_PRM = 17
+ P_BALL_V0, P_BALL_RAMP, P_ROD_BAND, P_KE_LIMIT, P_WALL_RAMP, P_ROD_MU_S, P_ROD_MU_D,
+ P_ROD_KS, P_BALL_ANVIL_K) = range(21)
+N_PRM = 21
 # integer parameters (iprm)
 # (I_FULL_SEARCH: every list update searches all pairs, no refresh of the moved particles
 # only; the same forces, for tests and benchmarks)
-I_BALL_MODE, I_ROD_CONTACT, I_ROD_REBOND, I_CONTACTS, I_CONTACT_DELAY, I_FULL_SEARCH = range(6)
-N_IPRM = 6
+# (I_ROD_FRICTION: the rod plane's contact is frictional, an anvil or target plate)
+(I_BALL_MODE, I_ROD_CONTACT, I_ROD_REBOND, I_CONTACTS, I_CONTACT_DELAY, I_FULL_SEARCH,
+ I_ROD_FRICTION) = range(7)
+N_IPRM = 7
 BALL_NONE, BALL_KINEMATIC, BALL_DYNAMIC = 0, 1, 2
 # ball state (ball)
 (B_X, B_Y, B_Z, B_VX, B_VY, B_VZ, B_FX, B_FY, B_FZ, B_WORK, B_Y0) = range(11)

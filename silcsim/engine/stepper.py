@@ -63,6 +63,7 @@ from .state import (
     I_CONTACTS,
     I_FULL_SEARCH,
     I_ROD_CONTACT,
+    I_ROD_FRICTION,
     I_ROD_REBOND,
     IS_BROKEN,
     IS_GAP,
@@ -75,6 +76,7 @@ from .state import (
     L_M1,
     L_M2,
     N_LOAD,
+    P_BALL_ANVIL_K,
     P_BALL_M,
     P_BALL_R,
     P_BALL_RAMP,
@@ -90,6 +92,9 @@ from .state import (
     P_MU_S,
     P_RMAX,
     P_ROD_BAND,
+    P_ROD_KS,
+    P_ROD_MU_D,
+    P_ROD_MU_S,
     P_SKIN,
     P_WALL_RAMP,
     PARTICLE_CHUNK,
@@ -107,25 +112,34 @@ from .state import (
     ST_DONE,
     Contacts,
 )
-from .walls import ball_contact_force, platen_glue_force, rod_force
+from .walls import ball_contact_force, plane_friction, platen_glue_force, rod_force
 
 
 @njit(cache=True)
-def ball_step(mode, ball, prm, fbx, fby, fbz, dyb):
+def ball_step(mode, ball, prm, fbx, fby, fbz, dyb, d_bottom):
     """The ball's part of a step, once the force (fbx, fby, fbz) of the specimen on it is
     known: the work of a kinematic ball that moved by dyb, or the semi-implicit Euler step
-    of a free ball. Returns a free ball's kinetic energy (at mid-step, as the particles')
-    and gravity potential; zeros otherwise."""
+    of a free ball, which also meets the rod plane y = d_bottom (an anvil) through the
+    spring P_BALL_ANVIL_K when that is set. Returns a free ball's kinetic energy (at
+    mid-step, as the particles') and gravity potential, and the force and elastic energy
+    of its anvil contact; zeros otherwise."""
     dt = prm[P_DT]
     ball_ke = 0.0
     ball_pe = 0.0
+    fa = 0.0
+    ea = 0.0
     if mode == BALL_KINEMATIC:
         # work of the prescribed motion on the specimen (trapezoid in force)
         ball[B_WORK] += -0.5 * (ball[B_FY] + fby) * dyb
     elif mode == BALL_DYNAMIC:
         mb = prm[P_BALL_M]
+        if prm[P_BALL_ANVIL_K] > 0.0:
+            pen = prm[P_BALL_R] - (ball[B_Y] - d_bottom)
+            if pen > 0.0:
+                fa = prm[P_BALL_ANVIL_K] * pen
+                ea = 0.5 * fa * pen
         ax = fbx / mb + prm[P_GX]
-        ay = fby / mb + prm[P_GY]
+        ay = (fby + fa) / mb + prm[P_GY]
         az = fbz / mb + prm[P_GZ]
         ball_ke = 0.5 * mb * ((ball[B_VX] + 0.5 * ax * dt) ** 2
                               + (ball[B_VY] + 0.5 * ay * dt) ** 2
@@ -133,7 +147,7 @@ def ball_step(mode, ball, prm, fbx, fby, fbz, dyb):
         ball_pe = -mb * (prm[P_GX] * ball[B_X] + prm[P_GY] * ball[B_Y]
                          + prm[P_GZ] * ball[B_Z])
         ball[B_VX] += (fbx / mb + prm[P_GX]) * dt
-        ball[B_VY] += (fby / mb + prm[P_GY]) * dt
+        ball[B_VY] += ((fby + fa) / mb + prm[P_GY]) * dt
         ball[B_VZ] += (fbz / mb + prm[P_GZ]) * dt
         ddx = ball[B_VX] * dt
         ddy = ball[B_VY] * dt
@@ -145,7 +159,7 @@ def ball_step(mode, ball, prm, fbx, fby, fbz, dyb):
     ball[B_FX] = fbx
     ball[B_FY] = fby
     ball[B_FZ] = fbz
-    return ball_ke, ball_pe
+    return ball_ke, ball_pe, fa, ea
 
 
 @njit(cache=True)
@@ -493,13 +507,15 @@ def gather_loads(lo, hi, idx, side, load, live, fx, fy, fz, mx, my, mz):
 
 @njit(cache=True, inline="always")
 def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
-                  use_contacts, rod_contact, d_bottom, d_top, direct, gather):
+                  use_contacts, rod_contact, d_bottom, d_top, direct, gather, rod_T, fric):
     """Gather the loads on particle i (its bonds, then its live contacts), add
     rod, ball and gravity, integrate (docs/model.md §2). With `direct` the bond kernel has
     already summed the bonds into Fp[i], Mp[i], unless the particle is one to
     `gather` its rows (bond_forces). Returns its wall and ball terms (rod force and
     energy, ball force and energy, top platen force) and its kinetic, rotational and
-    gravity energies and squared displacements from its x_build and from x_ref."""
+    gravity energies and squared displacements from its x_build and from x_ref.
+    fric = (mu_s, mu_d, ks/kn) of a frictional rod plane (mu_s < 0: frictionless), whose
+    tangential springs are rod_T."""
     lo = B.ptr[i]
     hi = B.ptr[i + np.uint64(1)]
     if direct and not gather[i]:
@@ -514,6 +530,20 @@ def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, 
     fr, er = rod_force(x[i, 1], P.x0[i, 1], P.r[i], W.rod_k[i], W.rod_bonded[i] != 0,
                        rod_contact, d_bottom)
     fy += fr
+    if fric[0] >= 0.0:
+        # an anvil / target plate: friction where the particle touches it
+        if fr > 0.0 and W.rod_bonded[i] == 0:
+            tx, tz, tmx, tmz, rod_T[i, 0], rod_T[i, 2], et = plane_friction(
+                v[i, 0], v[i, 2], w[i, 0], w[i, 2], P.r[i], fr, W.rod_k[i], fric[2],
+                rod_T[i, 0], rod_T[i, 2], fric[0], fric[1], dt)
+            fx += tx
+            fz += tz
+            mx += tmx
+            mz += tmz
+            er += et
+        else:
+            rod_T[i, 0] = 0.0
+            rod_T[i, 2] = 0.0
     ft = 0.0
     if W.top_bonded[i]:
         ft, et = platen_glue_force(x[i, 1], P.x0[i, 1], W.rod_k[i], d_top)
@@ -604,7 +634,9 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, dir
     d_top = W.wall_d[1]
     # arrays are taken out of the named tuples first: numba drops writes made through a
     # named-tuple field inside prange
-    x, v, q, w, Fp, Mp = P.x, P.v, P.q, P.w, P.F, P.M
+    x, v, q, w, Fp, Mp, rod_T = P.x, P.v, P.q, P.w, P.F, P.M, W.rod_T
+    fric = ((prm[P_ROD_MU_S], prm[P_ROD_MU_D], prm[P_ROD_KS]) if iprm[I_ROD_FRICTION] != 0
+            else (-1.0, 0.0, 0.0))
     n = len(ids)
     nch = (n + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
     for ch in prange(nch):
@@ -619,7 +651,7 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, dir
             i = np.uint64(ids[s])     # unsigned: no negative-index fix-up on each load
             fr, er, bfx, bfy, bfz, be, ft, kei, kri, pei, d2, e2 = particle_step(
                 i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
-                use_contacts, rod_contact, d_bottom, d_top, direct, gather)
+                use_contacts, rod_contact, d_bottom, d_top, direct, gather, rod_T, fric)
             ke += kei
             krot += kri
             pe += pei
@@ -770,7 +802,8 @@ def step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
     dt = prm[P_DT]
     mode = iprm[I_BALL_MODE]
     fbx, fby, fbz = sums[R_BFX], sums[R_BFY], sums[R_BFZ]
-    ball_ke, ball_pe = ball_step(mode, ball, prm, fbx, fby, fbz, dyb)
+    # (the weight's own anvil spring: in the energy, not in the rod force of the spheres)
+    ball_ke, ball_pe, _fa, ea = ball_step(mode, ball, prm, fbx, fby, fbz, dyb, W.wall_d[0])
     skin = prm[P_SKIN]
     if e2 > 0.25 * skin * skin:
         istate[IS_REBUILD] = 1
@@ -781,7 +814,7 @@ def step_end(k, red, ball, prm, iprm, istate, W, rec, nrec, rec_every, dyb, nb):
         return ST_BLOWUP, nrec
     if k % rec_every == 0:
         write_record(rec[nrec], k, dt, ball, W.wall_d, sums[R_ROD_F], sums[R_TOP_F],
-                     sums[R_ROD_E], sums[R_BALL_E], nb - istate[IS_BROKEN], dense[H_KE],
+                     sums[R_ROD_E] + ea, sums[R_BALL_E], nb - istate[IS_BROKEN], dense[H_KE],
                      dense[H_KROT], dense[H_BOND_E], dense[H_BOND_E] + dense[H_BEND],
                      dense[H_CONT_E], dense[H_TOUCH], dense[H_PE] + ball_pe, ball_ke)
         nrec += 1

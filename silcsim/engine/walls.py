@@ -24,6 +24,27 @@ def rod_force(y, y0, r, k, bonded, contact, d):
 
 
 @njit(cache=True)
+def plane_friction(vx, vz, wx, wz, r, fn, kn, ks_ratio, T0, T2, mu_s, mu_d, dt):
+    """Tangential force of the rod plane (normal +y, at rest) on a particle touching it with
+    normal force fn (> 0), the spheres' contact law (contacts.frictional_contact): a
+    tangential spring ks = ks_ratio*kn grown by the slip of the contact point (x - r y^;
+    its velocity v + w x (-r y^)) and scaled to mu_d*fn when it exceeds mu_s*fn.
+    Returns (Fx, Fz, Mx, Mz, T0, T2, elastic energy of the spring); T is the spring's
+    force on the particle."""
+    ks = ks_ratio * kn
+    T0 = T0 - ks * (vx + r * wz) * dt
+    T2 = T2 - ks * (vz - r * wx) * dt
+    t = math.sqrt(T0 * T0 + T2 * T2)
+    if t > mu_s * fn:
+        s = mu_d * fn / t
+        T0 *= s
+        T2 *= s
+        t = mu_d * fn
+    # moment of F at the contact point: (-r y^) x (T0, 0, T2)
+    return T0, T2, -r * T2, r * T0, T0, T2, 0.5 * t * t / ks if ks > 0.0 else 0.0
+
+
+@njit(cache=True)
 def platen_glue_force(y, y0, k, d):
     """Normal-only glue spring of a particle to a platen displaced by d since t=0."""
     dy = y - y0 - d

@@ -1,4 +1,5 @@
-"""silcsim.experiments: the virtual tests: SILC impact, uniaxial compression, direct tension."""
+"""silcsim.experiments: the virtual tests: SILC impact, uniaxial compression, direct tension,
+drop weight, target impact."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -23,7 +24,13 @@ def run_job(cfg: dict, out_dir, *, progress: bool | None = None, resume: bool = 
         from .ucs import run_ucs
         return run_ucs(cfg, Path(out_dir), progress=progress, resume=resume,
                        checkpoint_every=checkpoint_every)
-    raise SilcsimError(f"experiment: unknown experiment '{kind}' (use silc, ucs or tension)")
+    if kind in ("drop_weight", "target_impact"):
+        from . import impact
+        run = impact.run_drop_weight if kind == "drop_weight" else impact.run_target_impact
+        return run(cfg, Path(out_dir), progress=progress, resume=resume,
+                   checkpoint_every=checkpoint_every)
+    raise SilcsimError(f"experiment: unknown experiment '{kind}' (use silc, ucs, tension, "
+                       f"drop_weight or target_impact)")
 
 
 __all__ = ["run_job"]

@@ -169,7 +169,10 @@ def time_cap(cfg: dict, info: dict) -> tuple[float, str]:
     """The longest a test runs after first contact, and where that limit comes from:
     run.duration when given, else the time the ball needs at impact speed to travel
     through the specimen's height (beyond it the ball would reach the rod: whatever has
-    not broken by then has been crushed)."""
+    not broken by then has been crushed). An experiment that sets its own cap puts it
+    in info["time_cap"]."""
+    if "time_cap" in info:
+        return info["time_cap"]
     if cfg["run"]["duration"] is not None:
         return float(cfg["run"]["duration"]), "run.duration"
     return info["specimen_height_mm"] / info["impact_speed_mm_per_ms"], \
@@ -349,17 +352,20 @@ def _write_snapshot(sim, spec, out, info, vtk: bool):
                           "spheres": counts})
 
 
-def input_energy(cfg: dict, meas: dict) -> tuple[float, str]:
+def input_energy(cfg: dict, meas: dict, info: dict | None = None) -> tuple[float, str]:
     """The energy the test puts in, as a drop-weight test counts it: a dynamic ball's
     kinetic energy at impact (1/2 m v0^2); a kinematic ball has no energy of its own
-    (its motion is prescribed), so the work it did on the specimen."""
+    (its motion is prescribed), so the work it did on the specimen. An experiment that
+    knows its own puts it in info["input_energy_mJ"]."""
+    if info and "input_energy_mJ" in info:
+        return float(info["input_energy_mJ"]), info["input_energy_source"]
     if cfg["ball"]["mode"] == "dynamic":
         v0 = impact_speed(cfg)
         return 0.5 * cfg["ball"]["mass"] * v0 * v0, "ball kinetic energy at impact"
     return float(meas.get("ball_work_mJ", np.nan)), "work of the prescribed ball"
 
 
-def breakage_measures(spec, cfg, frag, labels, meas, mass) -> dict:
+def breakage_measures(spec, cfg, frag, labels, meas, mass, info=None) -> dict:
     """The comminution columns of the summary (analysis.breakage): the t-family against
     the intact specimen's equivalent diameter (the size measure of the fragments), the
     specific input and fracture energies in kWh/t, and for two-phase specimens each
@@ -374,7 +380,7 @@ def breakage_measures(spec, cfg, frag, labels, meas, mass) -> dict:
 
     d0 = float(equivalent_diameter(np.sum(4.0 / 3.0 * np.pi * spec.radii**3)))
     row = t_family(frag, d0, 2.0 * spec.r_max)
-    e_in, source = input_energy(cfg, meas)
+    e_in, source = input_energy(cfg, meas, info)
     row.update(input_energy_mJ=e_in, input_energy_source=source,
                specific_input_energy_kWh_per_t=float(kwh_per_t(e_in, mass)),
                specific_fracture_energy_kWh_per_t=float(kwh_per_t(
@@ -401,6 +407,10 @@ STOP_CRITERIA = {
     "time_cap": "the cap (run.duration, else the ball's travel through the specimen) came "
                 "before the fracture was over",
     "duration": "run.stop: fixed, run.duration after contact",
+    "quiet": "drop weight: bonds no longer broke (run.stop_rate_fraction) and the weight "
+             "had rebounded clear or come to rest (run.stop_quiet_energy)",
+    "left_target": "target impact: bonds no longer broke (run.stop_rate_fraction) and "
+                   "nothing had touched the plate for run.stop_quiet_time",
 }
 
 
@@ -451,7 +461,7 @@ def write_results(sim, spec, cfg, info, out, wall, t_setup, stop_reason,
     fsum = fragment_summary(frag, a["major_fragment_fraction"])
     sieve = sieve_distribution(frag["equivalent_diameter_mm"].to_numpy(),
                                frag["mass_g"].to_numpy())
-    breakage = breakage_measures(spec, cfg, frag, labels, meas, mass)
+    breakage = breakage_measures(spec, cfg, frag, labels, meas, mass, info)
     r = spec.radii
     broken = ~alive
     fsa = float(spec.meta.get("fsa_mm2", 0.0) or 0.0)

@@ -666,7 +666,8 @@ def compute_stats(results: pd.DataFrame, group_columns, measures) -> pd.DataFram
 
 
 #: swept keys that set the impact energy, and those that set the specimen's size
-ENERGY_KEYS = ("ball.drop_height", "ball.speed", "ball.mass")
+ENERGY_KEYS = ("ball.drop_height", "ball.speed", "ball.mass", "ball.specific_energy",
+               "target.speed")
 SIZE_KEYS = ("specimen.size", "specimen.diameter", "specimen.length")
 INPUT_ENERGY = "specific_input_energy_kWh_per_t"
 
@@ -710,6 +711,15 @@ def tavares_sizes(done: pd.DataFrame, size_cols: list) -> pd.DataFrame:
                                        "lognormal_sigma_se", "n"]).sort_values("size_mm")
 
 
+def broken_flags(done: pd.DataFrame) -> np.ndarray:
+    """Per run whether the impact broke the specimen: its largest fragment holds less than
+    analysis.broken_mass_fraction of the specimen's mass."""
+    limit = pd.to_numeric(done.get("config.analysis.broken_mass_fraction", 0.9),
+                          errors="coerce")
+    return (pd.to_numeric(done["largest_fragment_mass_fraction"], errors="coerce")
+            < limit).to_numpy(bool)
+
+
 def add_breakage_fits(stats: pd.DataFrame, done: pd.DataFrame, group_columns) -> pd.DataFrame:
     """The campaign-level breakage parameters on the stats rows (analysis.breakage;
     docs/breakage.md):
@@ -719,6 +729,9 @@ def add_breakage_fits(stats: pd.DataFrame, done: pd.DataFrame, group_columns) ->
     - per size class (the groups that differ only in impact energy: ball.drop_height,
       speed or mass), the JK fit t10 = A (1 - exp(-b Ecs)) over its runs: jk_A_pct, jk_b
       (t/kWh), jk_Ab with standard errors, and the share of runs whose t10 is resolved;
+    - target-impact runs, per size class, Vogel & Peukert's fit of the breakage
+      probability S = 1 - exp(-fMat x (W - Wmin)) (vp_f_mat_kg_per_J_m, vp_W_min_J_per_kg,
+      with standard errors; broken_flags);
     - over the sizes (specimen.size / diameter / length) of each class of the other
       keys, the fit E50(d) = Einf (1 + (d0/d)^phi): per size the log-normal E50 of the
       runs of that size (`tavares_sizes`, pooled over impact energies), d the intact
@@ -734,8 +747,11 @@ def add_breakage_fits(stats: pd.DataFrame, done: pd.DataFrame, group_columns) ->
     group_columns = [c for c in group_columns if c in done.columns and c in out.columns]
     size_class = [c for c in group_columns if not _is_key(c, ENERGY_KEYS)]
     # the JK model needs an impact energy: the free ball's (a kinematic ball has no limit)
+    # or the thrown specimen's
     dynamic = done["config.ball.mode"] == "dynamic" if "config.ball.mode" in done else \
         pd.Series(False, index=done.index)
+    if "experiment" in done:
+        dynamic = dynamic | done["experiment"].isin(["drop_weight", "target_impact"])
     if {"t10_pct", INPUT_ENERGY} <= set(done.columns) and dynamic.any() and \
             len(size_class) < len(group_columns):
         cols = ["jk_A_pct", "jk_A_pct_se", "jk_b_t_per_kWh", "jk_b_t_per_kWh_se", "jk_Ab",
@@ -748,6 +764,23 @@ def add_breakage_fits(stats: pd.DataFrame, done: pd.DataFrame, group_columns) ->
                 else np.nan
             fits[key] = [f["A"], f["A_se"], f["b"], f["b_se"], f["Ab"], f["Ab_se"], f["n"],
                          f["rms_residual_pct"], res]
+        out = _with_class_fits(out, size_class, fits, cols)
+    target = done["experiment"] == "target_impact" if "experiment" in done else \
+        pd.Series(False, index=done.index)
+    if target.any() and {"largest_fragment_mass_fraction", INPUT_ENERGY,
+                         "initial_size_mm"} <= set(done.columns):
+        # Vogel & Peukert per size class: broken = the largest fragment holds less than
+        # analysis.broken_mass_fraction of the mass, W the specific kinetic energy
+        from ..analysis.breakage import J_PER_KG_PER_KWH_PER_T, fit_vogel_peukert
+        cols = ["vp_f_mat_kg_per_J_m", "vp_f_mat_kg_per_J_m_se", "vp_W_min_J_per_kg",
+                "vp_W_min_J_per_kg_se", "vp_n", "vp_n_broken"]
+        fits = {}
+        for key, grp in _classes(done[target], size_class):
+            f = fit_vogel_peukert(
+                pd.to_numeric(grp[INPUT_ENERGY], errors="coerce") * J_PER_KG_PER_KWH_PER_T,
+                broken_flags(grp), float(pd.to_numeric(grp["initial_size_mm"]).mean()))
+            fits[key] = [f["f_mat"], f["f_mat_se"], f["W_min"], f["W_min_se"], f["n"],
+                         f["n_broken"]]
         out = _with_class_fits(out, size_class, fits, cols)
     shape_class = [c for c in size_class if not _is_key(c, SIZE_KEYS)]
     size_cols = [c for c in size_class if _is_key(c, SIZE_KEYS)]
