@@ -27,6 +27,14 @@ STOP_TRAVEL = {0.128: 0.047, 0.096: 0.047, 0.064: 0.055, 0.048: 0.066, 0.032: 0.
 # calibration-quick (2026-12-22): compression 1.0 %, tension 0.13 %
 STOP_STRAIN = {"ucs": 0.02, "tension": 0.004}
 
+# drop weight / target impact: where the adaptive stop ends the run, in units of the
+# specimen height over the impact speed (configs/drop-weight-10mm.yaml at 1 kWh/t: 3.37
+# ms against 3.04; configs/target-impact-10mm.yaml at 20 m/s: 0.10 ms against 0.5;
+# 2026-12-22)
+IMPACT_STOP = {"drop_weight": 1.1, "target_impact": 0.2}
+# the solid fraction of a packing (docs/reproduction.md, 'Packings': 0.64-0.65)
+SOLID_FRACTION = 0.64
+
 
 def _stop_travel(resolution: float) -> float:
     keys = sorted(STOP_TRAVEL)
@@ -52,8 +60,9 @@ def _geo_count(path: str) -> tuple[int, float, float]:
     return s.n_particles, float(s.radii.max()), top - bottom
 
 
-def _specimen(cfg: dict) -> tuple[float, float, float, float]:
-    """(spheres, r_min, r_max, height along the loading axis y) of a job's specimen."""
+def _specimen(cfg: dict) -> tuple[float, float, float, float, float]:
+    """(spheres, r_min, r_max, height along the loading axis y, solid volume mm^3) of a
+    job's specimen."""
     from ..specimen.build import estimated_spheres, specimen_radii
     from ..specimen.shapes import make_shape
 
@@ -62,11 +71,12 @@ def _specimen(cfg: dict) -> tuple[float, float, float, float]:
         n, rmax_file, height = _geo_count(str(sc["from_geo"]))
         rmax = sc.get("r_max") or rmax_file
         rmin = sc.get("r_min") or rmax / sc["radius_ratio"]
-        return float(n), float(rmin), float(rmax), height
+        return float(n), float(rmin), float(rmax), height, math.nan
     shape = make_shape(sc)
     rmin, rmax = specimen_radii(sc, shape.largest_dimension)
     lo, hi = shape.bounds()
-    return estimated_spheres(shape.volume, rmax), rmin, rmax, float(hi[1] - lo[1])
+    return (estimated_spheres(shape.volume, rmax), rmin, rmax, float(hi[1] - lo[1]),
+            SOLID_FRACTION * shape.volume)
 
 
 def run_size(cfg: dict, specimens: dict | None = None) -> dict:
@@ -76,13 +86,13 @@ def run_size(cfg: dict, specimens: dict | None = None) -> dict:
     from ..engine import time_step
 
     if specimens is None:
-        n, rmin, rmax, height = _specimen(cfg)
+        n, rmin, rmax, height, solid = _specimen(cfg)
     else:
         key = id(cfg["specimen"])
         hit = specimens.get(key)
         if hit is None or hit[0] is not cfg["specimen"]:
             hit = specimens[key] = (cfg["specimen"], _specimen(cfg))
-        n, rmin, rmax, height = hit[1]
+        n, rmin, rmax, height, solid = hit[1]
     m, run = cfg["material"], cfg["run"]
     dt = run["dt"] or time_step(m["density"], rmin, rmax, m["youngs_modulus"],
                                 run["dt_factor"])
@@ -98,6 +108,20 @@ def run_size(cfg: dict, specimens: dict | None = None) -> dict:
         impacts = int(b.get("impacts", 1) or 1)
         settle = b.get("settle_time", 0.0) if impacts > 1 else 0.0
         steps = impacts * (after / dt + 20) + (impacts - 1) * settle / dt
+    elif kind in ("drop_weight", "target_impact"):
+        if kind == "target_impact":
+            v = cfg["target"]["speed"]
+        elif cfg["ball"].get("specific_energy"):
+            mass = (solid if math.isfinite(solid) else n * 4.19 * rmax ** 3 / 3.0) \
+                * m["density"]
+            v = math.sqrt(2.0 * cfg["ball"]["specific_energy"] * mass / cfg["ball"]["mass"])
+        else:
+            v = math.sqrt(2.0 * cfg["gravity"] * cfg["ball"]["drop_height"]) \
+                if not cfg["ball"].get("speed") else cfg["ball"]["speed"]
+        cap = (run["duration"] if run["duration"] is not None
+               else run["duration_factor"] * height / v)
+        after = cap if run["stop"] == "fixed" else min(cap, IMPACT_STOP[kind] * height / v)
+        steps = after / dt + 20
     else:
         pl = cfg["platens"]
         cap = (run["duration"] if run["duration"] is not None

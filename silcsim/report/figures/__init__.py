@@ -59,7 +59,14 @@ from .base import (  # noqa: F401 - the public names, re-exported
     read_experiments,
     select_studies,
 )
-from .breakage import fig_impacts, fig_jk, fig_liberation, fig_sieve, fig_tavares
+from .breakage import (
+    fig_impacts,
+    fig_jk,
+    fig_liberation,
+    fig_sieve,
+    fig_tavares,
+    fig_vogel_peukert,
+)
 from .ch3_calibration import fig_calibration
 from .ch4_single import fig_pictures, fig_single
 from .ch5_studies import fig_resolution, fig_size, fig_ucs_y
@@ -86,7 +93,7 @@ def make_figures(study: Study, out_dir, fmt: str = "png", experiments=None,
               "calibration": fig_calibration, "sweep": fig_sweeps,
               "pictures": fig_pictures, "jk": fig_jk, "tavares": fig_tavares,
               "sieve": fig_sieve, "liberation": fig_liberation,
-              "impacts": fig_impacts}.get(s)
+              "impacts": fig_impacts, "vogel_peukert": fig_vogel_peukert}.get(s)
         try:
             if s == "experiments":
                 fig_experiments(study, w, exp)

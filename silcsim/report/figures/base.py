@@ -447,9 +447,17 @@ def select_studies(study: Study, experiments: pd.DataFrame | None = None) -> lis
         out.append("sweep")
     if not {"resolution", "size", "ucs_y"} & set(out):
         out.append("energy")
-    from .breakage import has_impacts, has_jk, has_liberation, has_sieve, has_tavares
+    from .breakage import (
+        has_impacts,
+        has_jk,
+        has_liberation,
+        has_sieve,
+        has_tavares,
+        has_vogel_peukert,
+    )
 
     for name, has in (("sieve", has_sieve), ("jk", has_jk), ("tavares", has_tavares),
+                      ("vogel_peukert", has_vogel_peukert),
                       ("liberation", has_liberation), ("impacts", has_impacts)):
         if has(study):
             out.append(name)

@@ -348,3 +348,63 @@ def fig_sieve(study: Study, w: _Writer):
           "the share passing a tenth of the specimen's equivalent diameter d0. Right: "
           "t2, t4, t25, t50, t75 against t10 of every run (hollow: sieve finer than the "
           "largest sphere, so a lower bound set by the packing).")
+
+
+def has_vogel_peukert(study: Study) -> bool:
+    return "vp_f_mat_kg_per_J_m" in study.stats and bool(
+        np.isfinite(study.stats["vp_f_mat_kg_per_J_m"]).any())
+
+
+def fig_vogel_peukert(study: Study, w: _Writer):
+    """Target impacts: the share of specimens broken per impact energy, one colour per size
+    class, with Vogel & Peukert's fit S = 1 - exp(-fMat x (W - Wmin)) of that class."""
+    from ...analysis.breakage import J_PER_KG_PER_KWH_PER_T, vogel_peukert_probability
+    from ..aggregate import broken_flags
+
+    done = study.done[study.done["experiment"] == "target_impact"]
+    cols = _size_class_columns(study)
+    classes = [((), done)] if not cols else [
+        (k if isinstance(k, tuple) else (k,), g)
+        for k, g in done.groupby(cols, dropna=False, sort=True)]
+    st = study.stats
+    fig, ax = _figure()
+    ax = ax[0, 0]
+    colors = _colors(len(classes), ordered=True)
+    rows = []
+    for i, (key, g) in enumerate(classes):
+        c = colors[i % len(colors)]
+        W = pd.to_numeric(g[INPUT_ENERGY], errors="coerce").to_numpy(float) \
+            * J_PER_KG_PER_KWH_PER_T
+        br = broken_flags(g)
+        levels = np.unique(W)
+        share = np.array([br[W == e].mean() for e in levels])
+        m = MARKERS[i % len(MARKERS)]
+        label = _class_label(cols, key)
+        srow = st
+        for col, v in zip(cols, key):
+            srow = srow[srow[col] == v]
+        srow = srow.iloc[0] if len(srow) else None
+        if srow is not None and np.isfinite(srow.get("vp_f_mat_kg_per_J_m", np.nan)):
+            f, wm = float(srow["vp_f_mat_kg_per_J_m"]), float(srow["vp_W_min_J_per_kg"])
+            size = float(pd.to_numeric(g["initial_size_mm"]).mean())
+            xs = np.linspace(0.0, levels.max() * 1.1, 300)
+            ax.plot(xs, vogel_peukert_probability(xs, size, f, wm), color=c, lw=1.5)
+            label += (f": fMat = {_pm(f, srow['vp_f_mat_kg_per_J_m_se'])} kg/(J m), "
+                      f"Wm,min = {_pm(wm, srow['vp_W_min_J_per_kg_se'])} J/kg")
+        ax.plot(levels, share, ls="none", marker=m, ms=6, color=c)
+        ax.plot([], [], marker=m, color=c, ls="-", label=label)
+        for e, s_, n in zip(levels, share, [int((W == e).sum()) for e in levels]):
+            rows.append({"size_class": _class_label(cols, key), "W_J_per_kg": e,
+                         "broken_share": s_, "n": n})
+    ax.set_xlabel("specific kinetic energy Wm,kin (J/kg)")
+    ax.set_ylabel("breakage probability S")
+    ax.set_xlim(left=0)
+    ax.set_ylim(-0.02, 1.02)
+    _legend(ax, len(classes))
+    _title(fig, "Breakage probability against impact energy, with the Vogel-Peukert fit")
+    w.add(fig, pd.DataFrame(rows), "breakage_probability_vogel_peukert", "",
+          "Breakage probability against impact energy (Vogel & Peukert)",
+          "The share of specimens broken (largest fragment below "
+          "analysis.broken_mass_fraction of the mass) at each impact speed of the target "
+          "test, and the maximum-likelihood fit S = 1 - exp(-fMat x (Wm,kin - Wm,min)) over "
+          "the individual specimens per size class; ± one standard error.")
