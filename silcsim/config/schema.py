@@ -256,6 +256,9 @@ SCHEMA: tuple[Field, ...] = (
       "travelled through the specimen's height at impact speed, the UCS/tension tests "
       "until the platens have closed by 10 % of the specimen length)", range="> 0",
       nullable=True),
+    F("run.duration_factor", "dimensionless", 5.0, "drop-weight / target-impact: the run's "
+      "cap when run.duration is null, in units of the time the weight (or the specimen) "
+      "needs to travel the specimen's height at impact speed", range="> 0"),
     F("run.stop_force_fraction", "dimensionless", 0.2, "adaptive stop: the filtered rod "
       "force has fallen, and stays, below this fraction of its peak (UCS/tension: the "
       "stress) ...",
@@ -327,9 +330,6 @@ SCHEMA: tuple[Field, ...] = (
       "rad per unit time (a rotor's spin: 1000 1/s = 1000 rad/s)", range=">= 0"),
     F("target.gap", "length", "0.05 mm", "gap between the specimen and the plate at the "
       "start (the flight before is not simulated)", range=">= 0"),
-    F("run.duration_factor", "dimensionless", 5.0, "drop-weight / target-impact: the run's "
-      "cap when run.duration is null, in units of the time the weight (or the specimen) "
-      "needs to travel the specimen's height at impact speed", range="> 0"),
     F("platens.speed", "velocity", "0.25 m/s", "relative speed of the two platens", range="> 0"),
     F("platens.ramp_steps", "int", 10000, "steps over which the platens accelerate to that "
       "speed", range=">= 0"),
