@@ -132,6 +132,30 @@ def test_target_impact_breaks_more_at_higher_speed(tmp_path):
     assert fast["largest_fragment_mass_fraction"] < slow["largest_fragment_mass_fraction"]
 
 
+def test_flat_weight_face_force_law():
+    from silcsim.engine.walls import flat_face_force
+    k, R, c = 100.0, 2.0, (0.5, 3.0, -0.5)
+    f, e = flat_face_force((0.5 + 1.9, 2.6, -0.5), 0.5, c, R, k)     # under the face
+    assert f == pytest.approx((0.0, -k * 0.1, 0.0)) and e == pytest.approx(0.5 * k * 0.01)
+    assert flat_face_force((0.5 + 2.1, 2.6, -0.5), 0.5, c, R, k)[1] == 0.0   # beyond it
+    assert flat_face_force((0.5, 2.4, -0.5), 0.5, c, R, k)[1] == 0.0         # below it
+
+
+def test_flat_drop_weight_crushes_the_bed_and_balances(tmp_path):
+    row = run_job(_cfg("drop_weight", **{"ball.shape": "flat", "ball.radius": "10 mm"}),
+                  tmp_path / "flat", progress=False)
+    assert row["stop_reason"] == "quiet"
+    assert abs(row["weight_balance_error_pct"]) < 1.0
+    # the face presses the fragments against the anvil: a load far above the first break
+    assert row["anvil_peak_force_N"] > 1000.0
+
+
+def test_silc_refuses_a_flat_ball():
+    cfg = load_config("configs/demo.yaml", ["ball.shape=flat"])
+    with pytest.raises(Exception, match="ball.shape"):
+        run_job(cfg, "/nonexistent/never-written", progress=False)
+
+
 def test_drop_weight_needs_a_free_weight():
     cfg = _cfg("drop_weight", **{"ball.mode": "kinematic"})
     with pytest.raises(ConfigError, match="ball.mode"):

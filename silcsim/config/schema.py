@@ -219,7 +219,12 @@ SCHEMA: tuple[Field, ...] = (
     F("ball.mode", "enum", "kinematic", "kinematic: moved at constant speed (as in the "
       "thesis); dynamic: a free rigid ball of the given mass under gravity and contact forces",
       choices=("kinematic", "dynamic")),
-    F("ball.radius", "length", "25.4 mm", "ball radius", range="> 0"),
+    F("ball.radius", "length", "25.4 mm", "ball radius (a flat weight: the radius of its "
+      "face)", range="> 0"),
+    F("ball.shape", "enum", "sphere", "drop-weight test: the weight is a sphere (the ball) "
+      "or flat, a flat-faced cylinder as in the JK drop-weight tester (its face a disc of "
+      "ball.radius; its mass ball.mass); the SILC test's ball is a sphere",
+      choices=("sphere", "flat")),
     F("ball.mass", "mass", "535.25 g", "ball mass (dynamic mode)", range="> 0"),
     F("ball.drop_height", "length", "100 mm", "drop height h; impact speed sqrt(2 g h)",
       range=">= 0"),

@@ -23,6 +23,7 @@ from .state import (
     BALL_KINEMATIC,
     BALL_NONE,
     CHANNELS,
+    I_BALL_FLAT,
     I_BALL_MODE,
     I_CONTACT_DELAY,
     I_CONTACTS,
@@ -41,6 +42,7 @@ from .state import (
     N_LOAD,
     N_PRM,
     P_BALL_ANVIL_K,
+    P_BALL_FACE,
     P_BALL_M,
     P_BALL_R,
     P_BALL_RAMP,
@@ -124,6 +126,8 @@ class Ball:
     speed: float = 0.0              # impact speed v0 (downward, mm/ms)
     mass: float = 535.25            # g (dynamic)
     ramp_steps: int = 1000          # kinematic
+    shape: str = "sphere"           # sphere | flat: a flat-faced cylinder of `radius`, its
+    #                                 centre the middle of its face (a drop weight)
 
 
 def time_step(density, r_min, r_max, youngs_modulus, dt_factor=0.2):
@@ -244,6 +248,7 @@ def make_parameters(dt, gravity, skin, rmax, cm: Material, ke_limit, rod, ball, 
         prm[P_BALL_M] = ball.mass
         prm[P_BALL_V0] = ball.speed
         prm[P_BALL_RAMP] = ball.ramp_steps
+        prm[P_BALL_FACE] = 0.0 if ball.shape == "flat" else ball.radius
     if rod is not None:
         prm[P_ROD_BAND] = rod.bond_distance
         if rod.friction is not None:
@@ -259,6 +264,7 @@ def make_parameters(dt, gravity, skin, rmax, cm: Material, ke_limit, rod, ball, 
     iprm[I_ROD_CONTACT] = int(rod is not None and rod.contact)
     iprm[I_ROD_REBOND] = int(rod is not None and rod.esys_rebond)
     iprm[I_ROD_FRICTION] = int(rod is not None and rod.friction is not None)
+    iprm[I_BALL_FLAT] = int(ball is not None and ball.shape == "flat")
     iprm[I_CONTACTS] = int(bool(contacts))
     iprm[I_CONTACT_DELAY] = int(contact_after_break == "rebuild")
     return prm, iprm

@@ -68,17 +68,19 @@ class Walls(NamedTuple):
 # float parameters (prm)
 # (P_ROD_MU_S, P_ROD_MU_D: friction of the rod/anvil plane; P_ROD_KS: its tangential
 # stiffness over its normal one; P_BALL_ANVIL_K: the ball's contact with that plane)
+# (P_BALL_FACE: how far the impactor reaches below its centre: its radius, 0 for a flat face)
 (P_DT, P_GX, P_GY, P_GZ, P_SKIN, P_RMAX, P_CY, P_CNU, P_MU_S, P_MU_D, P_BALL_R, P_BALL_M,
  P_BALL_V0, P_BALL_RAMP, P_ROD_BAND, P_KE_LIMIT, P_WALL_RAMP, P_ROD_MU_S, P_ROD_MU_D,
- P_ROD_KS, P_BALL_ANVIL_K) = range(21)
-N_PRM = 21
+ P_ROD_KS, P_BALL_ANVIL_K, P_BALL_FACE) = range(22)
+N_PRM = 22
 # integer parameters (iprm)
 # (I_FULL_SEARCH: every list update searches all pairs, no refresh of the moved particles
 # only; the same forces, for tests and benchmarks)
 # (I_ROD_FRICTION: the rod plane's contact is frictional, an anvil or target plate)
+# (I_BALL_FLAT: the impactor is a flat-faced cylinder, its centre the middle of its face)
 (I_BALL_MODE, I_ROD_CONTACT, I_ROD_REBOND, I_CONTACTS, I_CONTACT_DELAY, I_FULL_SEARCH,
- I_ROD_FRICTION) = range(7)
-N_IPRM = 7
+ I_ROD_FRICTION, I_BALL_FLAT) = range(8)
+N_IPRM = 8
 BALL_NONE, BALL_KINEMATIC, BALL_DYNAMIC = 0, 1, 2
 # ball state (ball)
 (B_X, B_Y, B_Z, B_VX, B_VY, B_VZ, B_FX, B_FY, B_FZ, B_WORK, B_Y0) = range(11)

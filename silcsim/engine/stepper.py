@@ -58,6 +58,7 @@ from .state import (
     H_NBRK,
     H_PE,
     H_TOUCH,
+    I_BALL_FLAT,
     I_BALL_MODE,
     I_CONTACT_DELAY,
     I_CONTACTS,
@@ -77,6 +78,7 @@ from .state import (
     L_M2,
     N_LOAD,
     P_BALL_ANVIL_K,
+    P_BALL_FACE,
     P_BALL_M,
     P_BALL_R,
     P_BALL_RAMP,
@@ -112,7 +114,13 @@ from .state import (
     ST_DONE,
     Contacts,
 )
-from .walls import ball_contact_force, plane_friction, platen_glue_force, rod_force
+from .walls import (
+    ball_contact_force,
+    flat_face_force,
+    plane_friction,
+    platen_glue_force,
+    rod_force,
+)
 
 
 @njit(cache=True)
@@ -120,9 +128,10 @@ def ball_step(mode, ball, prm, fbx, fby, fbz, dyb, d_bottom):
     """The ball's part of a step, once the force (fbx, fby, fbz) of the specimen on it is
     known: the work of a kinematic ball that moved by dyb, or the semi-implicit Euler step
     of a free ball, which also meets the rod plane y = d_bottom (an anvil) through the
-    spring P_BALL_ANVIL_K when that is set. Returns a free ball's kinetic energy (at
-    mid-step, as the particles') and gravity potential, and the force and elastic energy
-    of its anvil contact; zeros otherwise."""
+    spring P_BALL_ANVIL_K when that is set (its lowest point P_BALL_FACE below its
+    centre). Returns a free ball's kinetic energy (at mid-step, as the particles') and
+    gravity potential, and the force and elastic energy of its anvil contact; zeros
+    otherwise."""
     dt = prm[P_DT]
     ball_ke = 0.0
     ball_pe = 0.0
@@ -134,7 +143,7 @@ def ball_step(mode, ball, prm, fbx, fby, fbz, dyb, d_bottom):
     elif mode == BALL_DYNAMIC:
         mb = prm[P_BALL_M]
         if prm[P_BALL_ANVIL_K] > 0.0:
-            pen = prm[P_BALL_R] - (ball[B_Y] - d_bottom)
+            pen = prm[P_BALL_FACE] - (ball[B_Y] - d_bottom)
             if pen > 0.0:
                 fa = prm[P_BALL_ANVIL_K] * pen
                 ea = 0.5 * fa * pen
@@ -507,7 +516,8 @@ def gather_loads(lo, hi, idx, side, load, live, fx, fy, fz, mx, my, mz):
 
 @njit(cache=True, inline="always")
 def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
-                  use_contacts, rod_contact, d_bottom, d_top, direct, gather, rod_T, fric):
+                  use_contacts, rod_contact, d_bottom, d_top, direct, gather, rod_T, fric,
+                  flat):
     """Gather the loads on particle i (its bonds, then its live contacts), add
     rod, ball and gravity, integrate (docs/model.md §2). With `direct` the bond kernel has
     already summed the bonds into Fp[i], Mp[i], unless the particle is one to
@@ -554,8 +564,12 @@ def particle_step(i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, 
     bfz = 0.0
     be = 0.0
     if mode != BALL_NONE:
-        bf, be = ball_contact_force((x[i, 0], x[i, 1], x[i, 2]), P.r[i], c, ball_r,
-                                    W.ball_k[i])
+        if flat:
+            bf, be = flat_face_force((x[i, 0], x[i, 1], x[i, 2]), P.r[i], c, ball_r,
+                                     W.ball_k[i])
+        else:
+            bf, be = ball_contact_force((x[i, 0], x[i, 1], x[i, 2]), P.r[i], c, ball_r,
+                                        W.ball_k[i])
         bfx, bfy, bfz = bf
         fx += bfx
         fy += bfy
@@ -637,6 +651,7 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, dir
     x, v, q, w, Fp, Mp, rod_T = P.x, P.v, P.q, P.w, P.F, P.M, W.rod_T
     fric = ((prm[P_ROD_MU_S], prm[P_ROD_MU_D], prm[P_ROD_KS]) if iprm[I_ROD_FRICTION] != 0
             else (-1.0, 0.0, 0.0))
+    flat = iprm[I_BALL_FLAT] != 0
     n = len(ids)
     nch = (n + PARTICLE_CHUNK - 1) // PARTICLE_CHUNK
     for ch in prange(nch):
@@ -651,7 +666,8 @@ def integrate_particles(ids, P, B, C, W, ball, prm, iprm, part, wcount, out, dir
             i = np.uint64(ids[s])     # unsigned: no negative-index fix-up on each load
             fr, er, bfx, bfy, bfz, be, ft, kei, kri, pei, d2, e2 = particle_step(
                 i, x, v, q, w, Fp, Mp, P, B, C, W, c, ball_r, gx, gy, gz, dt, mode,
-                use_contacts, rod_contact, d_bottom, d_top, direct, gather, rod_T, fric)
+                use_contacts, rod_contact, d_bottom, d_top, direct, gather, rod_T, fric,
+                flat)
             ke += kei
             krot += kri
             pe += pei

@@ -1,5 +1,5 @@
-"""The rod plane (docs/model.md §5) and the spherical impactor (docs/model.md §6):
-per-particle forces."""
+"""The rod plane (docs/model.md §5) and the impactor (docs/model.md §6): a sphere, or the
+flat face of a drop weight; per-particle forces."""
 import math
 
 from numba import njit
@@ -74,3 +74,16 @@ def ball_contact_force(x, r, c, radius, k):
         return (0.0, 0.0, 0.0), 0.0
     s = k * pen / dc
     return (s * d0, s * d1, s * d2), 0.5 * k * pen * pen
+
+
+@njit(cache=True)
+def flat_face_force(x, r, c, radius, k):
+    """Force of a flat-faced weight (its face the disc of `radius` at height c[1], centred
+    on (c[0], c[2]), normal -y) on a particle whose centre lies under the disc:
+    k*(y + r - c[1]) downwards when that is positive; returns (F, energy)."""
+    d0 = x[0] - c[0]
+    d2 = x[2] - c[2]
+    pen = x[1] + r - c[1]
+    if pen <= 0.0 or d0 * d0 + d2 * d2 > radius * radius:
+        return (0.0, 0.0, 0.0), 0.0
+    return (0.0, -k * pen, 0.0), 0.5 * k * pen * pen

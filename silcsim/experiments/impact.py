@@ -4,7 +4,8 @@
     summary = run_drop_weight(cfg, out_dir)    # experiment: drop_weight
     summary = run_target_impact(cfg, out_dir)  # experiment: target_impact
 
-Drop weight: the specimen rests on the anvil; the ball (ball.*) is a free rigid weight
+Drop weight: the specimen rests on the anvil; the ball (ball.*: a sphere, or with
+ball.shape: flat a flat-faced cylinder as the JK tester's) is a free rigid weight
 under gravity that enters at its impact speed (ball.specific_energy, else drop_height /
 speed) just above the specimen, crushes it against the anvil, and meets the anvil too.
 Target impact: the specimen flies at target.speed (and target.spin) against the anvil
@@ -23,7 +24,7 @@ import numpy as np
 from ..analysis import breaking_rate
 from ..config import config_hash
 from ..engine import Ball, Rod, Simulation, time_step
-from ..engine.state import P_BALL_ANVIL_K, P_GY
+from ..engine.state import P_BALL_ANVIL_K, P_BALL_FACE, P_BALL_M, P_GY
 from ..errors import ConfigError
 from ..layout import CHECKPOINT, CHECKPOINT_META
 from .common import Progress, load_specimen, materials, specimen_mass, start_run
@@ -98,8 +99,18 @@ def build_drop_weight(cfg: dict, spec=None):
     b = cfg["ball"]
     v0 = weight_speed(cfg, mass)
     top = float(np.max(spec.positions[:, 1] + spec.radii))
-    y0 = top + b["radius"] + b["gap"]
-    travel = first_contact_travel(spec, y0, b["radius"])
+    flat = b["shape"] == "flat"
+    if flat:
+        # the face's centre: the first contact is the highest sphere under the face
+        y0 = top + b["gap"]
+        under = np.hypot(spec.positions[:, 0], spec.positions[:, 2]) <= b["radius"]
+        if not under.any():
+            raise ConfigError("ball.radius: the flat weight's face misses the specimen; "
+                              "give it a radius of at least the specimen's half width")
+        travel = y0 - float(np.max((spec.positions[:, 1] + spec.radii)[under]))
+    else:
+        y0 = top + b["radius"] + b["gap"]
+        travel = first_contact_travel(spec, y0, b["radius"])
     rmin, rmax = nominal_radii(spec, cfg["specimen"])
     dt0 = cfg["run"]["dt"] or time_step(cfg["material"]["density"], rmin, rmax,
                                         cfg["material"]["youngs_modulus"],
@@ -107,7 +118,8 @@ def build_drop_weight(cfg: dict, spec=None):
     centre = (0.0, y0 - travel + FLIGHT_MARGIN_STEPS * v0 * dt0, 0.0)
     ball = Ball(radius=b["radius"], centre=centre,
                 stiffness=b["stiffness_factor"] * cfg["material"]["youngs_modulus"],
-                mode="dynamic", speed=v0, mass=b["mass"], ramp_steps=0)
+                mode="dynamic", speed=v0, mass=b["mass"], ramp_steps=0,
+                shape=b["shape"])
     e_in = 0.5 * b["mass"] * v0 * v0
     sim, rmin, rmax, dt = _simulation(cfg, spec, anvil_rod(cfg, b["radius"]), ball,
                                       ke_ref=e_in)
@@ -171,10 +183,11 @@ def quiet(sim, cfg, info, weight: bool) -> bool:
     """The impact is over: bonds no longer break (over the last run.stop_rate_window at
     most run.stop_rate_fraction of the most broken in any such window), and the weight
     has either rebounded clear of the specimen (moving up, no contact for
-    run.stop_quiet_time) or come to rest (its kinetic energy below run.stop_quiet_energy
-    x the input); the target test: nothing has touched the plate for stop_quiet_time.
-    Fragments that fly off keep their kinetic energy (nothing damps them), so they are
-    not waited for, as a laboratory tester does not."""
+    run.stop_quiet_time) or come to rest (over the window its kinetic energy below
+    run.stop_quiet_energy x the input and its load within twice its weight); the target
+    test: nothing has touched the plate for stop_quiet_time. Fragments that fly off keep
+    their kinetic energy (nothing damps them), so they are not waited for, as a
+    laboratory tester does not."""
     rec = sim.records()
     ch = sim.channels
     run = cfg["run"]
@@ -190,10 +203,13 @@ def quiet(sim, cfg, info, weight: bool) -> bool:
     if weight:
         f = rec[-n:, ch.index("ball_force_N")]
         clear = sim.ball_velocity[1] > 0 and bool(np.all(f == 0.0))
-        # at rest: slow over the whole window and not mid-bounce on the anvil
+        # at rest: slow over the whole window, carried by no more than about its own
+        # weight (not at the turn of a bounce on the bed) and not on the anvil
+        mg = float(sim.prm[P_BALL_M]) * float(-sim.prm[P_GY])
         still = (bool(np.all(rec[last:, ch.index("ball_kinetic_energy_mJ")]
                              < run["stop_quiet_energy"] * info["input_energy_mJ"]))
-                 and float(sim.ball_position[1]) > float(sim.ball.radius))
+                 and bool(np.all(np.abs(rec[last:, ch.index("ball_force_N")]) <= 2.0 * mg))
+                 and float(sim.ball_position[1]) > float(sim.prm[P_BALL_FACE]))
         return clear or still
     return bool(np.all(rec[-n:, ch.index("rod_force_N")] == 0.0))
 
@@ -220,14 +236,15 @@ def energy_balance(sim, info, weight: bool) -> dict:
     held = kinetic + sum(c(k) for k in elastic)
     held0 = sum(c(k, 0) for k in elastic)
     gp = c("gravity_potential_mJ") - c("gravity_potential_mJ", 0)
-    out = {"input_energy_mJ": e_in}
+    out = {"input_energy_mJ": e_in,
+           "anvil_peak_force_N": float(np.max(rec[:, ch.index("rod_force_N")]))}
     if weight:
         mb, g = float(sim.ball.mass), float(-sim.prm[P_GY])
         y_end = float(sim.ball_position[1])
         gravity_work = mb * g * (info["ball_start_y_mm"] - y_end)
         rebound = c("ball_kinetic_energy_mJ")
         given = c("ball_work_mJ")
-        pen = max(0.0, float(sim.ball.radius) - y_end)
+        pen = max(0.0, float(sim.prm[P_BALL_FACE]) - y_end)
         anvil = 0.5 * float(sim.prm[P_BALL_ANVIL_K]) * pen * pen
         held -= anvil                      # rod_energy_mJ holds the weight's spring too
         out.update(weight_gravity_work_mJ=gravity_work, weight_rebound_energy_mJ=rebound,
