@@ -52,10 +52,13 @@ def segment(engine, sim, nsteps: int, threads: int):
     stepper, state = engine
 
     def copy(cls, tup):
-        if list(cls._fields) != list(tup._fields):
+        # a tree whose layout is a prefix of the state's (fields and parameters appended
+        # since) gets that prefix: the trailing ones are what it does not know
+        n = len(cls._fields)
+        if list(cls._fields) != list(tup._fields[:n]):
             raise SystemExit(f"ab_steps: the trees' {cls.__name__} fields differ; "
-                             "this A/B needs the same state layout")
-        return cls(*[a.copy() for a in tup])
+                             "this A/B needs the same state layout (or a prefix of it)")
+        return cls(*[a.copy() for a in tup[:n]])
 
     P = copy(state.Particles, sim.particles)
     B = copy(state.Bonds, sim.bonds)

@@ -241,16 +241,13 @@ def intact_bonds(B, bond_ids):
     return keep[:_keep_intact(keep, len(keep), B.alive)].copy()
 
 
-@njit(cache=True)
-def remove_failed_bonds(k, B, bond_ids, owner, me):
-    """Bonds whose criterion exceeded 1 in the previous step are removed at the start of
-    step k (docs/model.md §3), their rows zeroed. Returns (how many of them have their first
-    particle owned by `me`, how many there were). A scan of every bond, at a run's first
-    step only (remove_failed_in_blocks after it): serial, which compiles in a fraction
-    of a parallel kernel's time."""
+@njit(cache=True, inline="always")
+def _remove_failed_range(k, B, bond_ids, lo, hi, owner, me):
+    """Remove the bonds of bond_ids[lo:hi] marked failing (at step k, rows zeroed);
+    returns (how many of them have their first particle owned by `me`, how many)."""
     m = 0
     t = 0
-    for s in range(len(bond_ids)):
+    for s in range(lo, hi):
         b = bond_ids[s]
         if B.alive[b] == BOND_FAILING:
             B.alive[b] = BOND_BROKEN
@@ -260,6 +257,16 @@ def remove_failed_bonds(k, B, bond_ids, owner, me):
             if owner[B.i[b]] == me:
                 m += 1
     return m, t
+
+
+@njit(cache=True)
+def remove_failed_bonds(k, B, bond_ids, owner, me):
+    """Bonds whose criterion exceeded 1 in the previous step are removed at the start of
+    step k (docs/model.md §3), their rows zeroed. Returns (how many of them have their first
+    particle owned by `me`, how many there were). A scan of every bond, at a run's first
+    step only (remove_failed_in_blocks after it): serial, which compiles in a fraction
+    of a parallel kernel's time."""
+    return _remove_failed_range(k, B, bond_ids, 0, len(bond_ids), owner, me)
 
 
 @njit(cache=True)
@@ -277,15 +284,10 @@ def remove_failed_in_blocks(k, B, bond_ids, fails, owner, me):
         if fails[blk] == 0:
             continue
         first = min(first, blk * BOND_LANES)
-        for s in range(blk * BOND_LANES, min(nb, (blk + 1) * BOND_LANES)):
-            b = bond_ids[s]
-            if B.alive[b] == BOND_FAILING:
-                B.alive[b] = BOND_BROKEN
-                B.break_step[b] = k
-                _zero_bond(b, B.load, B.crit, B.energy, B.bend)
-                t += 1
-                if owner[B.i[b]] == me:
-                    m += 1
+        mb, tb = _remove_failed_range(k, B, bond_ids, blk * BOND_LANES,
+                                      min(nb, (blk + 1) * BOND_LANES), owner, me)
+        m += mb
+        t += tb
     return m, t, first
 
 

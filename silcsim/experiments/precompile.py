@@ -29,6 +29,8 @@ RECORD_CONFIGS = (
     ("barbosa-sphere.yaml", ()), ("esys-reference.yaml", ()),
     ("demo.yaml", ("specimen.cracks.count=5",)), ("demo.yaml", ("specimen.phases.grade=0.3",)),
     ("demo.yaml", ("ball.mode=dynamic", "ball.impacts=2")),
+    ("drop-weight-10mm.yaml", ()), ("drop-weight-10mm.yaml", ("ball.shape=flat",)),
+    ("target-impact-10mm.yaml", ()),
 )
 
 

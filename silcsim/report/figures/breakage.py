@@ -41,6 +41,22 @@ def _class_label(cols: list, key: tuple) -> str:
     return ", ".join(one(c, v) for c, v in zip(cols, key))
 
 
+def _size_classes(study: Study, done: pd.DataFrame):
+    """(size-class columns, [(key tuple, rows)]) of `done`: one class without columns."""
+    cols = _size_class_columns(study)
+    if not cols:
+        return cols, [((), done)]
+    return cols, [(k if isinstance(k, tuple) else (k,), g)
+                  for k, g in done.groupby(cols, dropna=False, sort=True)]
+
+
+def _class_stats(st: pd.DataFrame, cols: list, key: tuple):
+    """The stats row of a size class (its fits), or None."""
+    for col, v in zip(cols, key):
+        st = st[st[col] == v]
+    return st.iloc[0] if len(st) else None
+
+
 def _pm(v, se, fmt="{:.3g}") -> str:
     if not np.isfinite(v):
         return "n/a"
@@ -55,11 +71,7 @@ def has_jk(study: Study) -> bool:
 def fig_jk(study: Study, w: _Writer):
     """t10 against the specific input energy, one colour per size class, with the JK fit
     t10 = A (1 - exp(-b Ecs)) of that class."""
-    done = study.done
-    cols = _size_class_columns(study)
-    classes = [((), done)] if not cols else [
-        (k if isinstance(k, tuple) else (k,), g)
-        for k, g in done.groupby(cols, dropna=False, sort=True)]
+    cols, classes = _size_classes(study, study.done)
     st = study.stats
     fig, ax = _figure()
     ax = ax[0, 0]
@@ -76,10 +88,7 @@ def fig_jk(study: Study, w: _Writer):
         if (~res).any():
             ax.plot(x[~res], y[~res], ls="none", marker=m, ms=5, mfc="none", color=c,
                     alpha=0.8)
-        srow = st
-        for col, v in zip(cols, key):
-            srow = srow[srow[col] == v]
-        srow = srow.iloc[0] if len(srow) else None
+        srow = _class_stats(st, cols, key)
         label = _class_label(cols, key)
         if srow is not None and np.isfinite(srow.get("jk_A_pct", np.nan)):
             A, b = float(srow["jk_A_pct"]), float(srow["jk_b_t_per_kWh"])
@@ -361,11 +370,8 @@ def fig_vogel_peukert(study: Study, w: _Writer):
     from ...analysis.breakage import J_PER_KG_PER_KWH_PER_T, vogel_peukert_probability
     from ..aggregate import broken_flags
 
-    done = study.done[study.done["experiment"] == "target_impact"]
-    cols = _size_class_columns(study)
-    classes = [((), done)] if not cols else [
-        (k if isinstance(k, tuple) else (k,), g)
-        for k, g in done.groupby(cols, dropna=False, sort=True)]
+    cols, classes = _size_classes(study, study.done[study.done["experiment"]
+                                                     == "target_impact"])
     st = study.stats
     fig, ax = _figure()
     ax = ax[0, 0]
@@ -380,14 +386,11 @@ def fig_vogel_peukert(study: Study, w: _Writer):
         share = np.array([br[W == e].mean() for e in levels])
         m = MARKERS[i % len(MARKERS)]
         label = _class_label(cols, key)
-        srow = st
-        for col, v in zip(cols, key):
-            srow = srow[srow[col] == v]
-        srow = srow.iloc[0] if len(srow) else None
+        srow = _class_stats(st, cols, key)
         if srow is not None and np.isfinite(srow.get("vp_f_mat_kg_per_J_m", np.nan)):
             f, wm = float(srow["vp_f_mat_kg_per_J_m"]), float(srow["vp_W_min_J_per_kg"])
             size = float(pd.to_numeric(g["initial_size_mm"]).mean())
-            xs = np.linspace(0.0, levels.max() * 1.1, 300)
+            xs = np.geomspace(levels.min() * 0.8, levels.max() * 1.25, 400)
             ax.plot(xs, vogel_peukert_probability(xs, size, f, wm), color=c, lw=1.5)
             label += (f": fMat = {_pm(f, srow['vp_f_mat_kg_per_J_m_se'])} kg/(J m), "
                       f"Wm,min = {_pm(wm, srow['vp_W_min_J_per_kg_se'])} J/kg")
@@ -398,7 +401,7 @@ def fig_vogel_peukert(study: Study, w: _Writer):
                          "broken_share": s_, "n": n})
     ax.set_xlabel("specific kinetic energy Wm,kin (J/kg)")
     ax.set_ylabel("breakage probability S")
-    ax.set_xlim(left=0)
+    ax.set_xscale("log")
     ax.set_ylim(-0.02, 1.02)
     _legend(ax, len(classes))
     _title(fig, "Breakage probability against impact energy, with the Vogel-Peukert fit")
