@@ -183,7 +183,10 @@ def breakage_table(study: Study) -> pd.DataFrame:
                                                      ("A·b", "jk_Ab")]),
             ("Tavares E50(d) = Einf (1 + (d0/d)^phi)", "tavares_n_sizes",
              [("Einf (J/kg)", "tavares_Einf_J_per_kg"), ("d0 (mm)", "tavares_d0_mm"),
-              ("phi", "tavares_phi")])]
+              ("phi", "tavares_phi")]),
+            ("Vogel-Peukert S = 1 - exp(-fMat x (W - Wmin))", "vp_n",
+             [("fMat (kg/(J m))", "vp_f_mat_kg_per_J_m"),
+              ("Wm,min (J/kg)", "vp_W_min_J_per_kg")])]
     rows = []
     for name, ncol, params in fits:
         cols = [c for _, c in params]
@@ -199,6 +202,53 @@ def breakage_table(study: Study) -> pd.DataFrame:
                     f" ± {_g(se, 2)}" if np.isfinite(se) else "")
             rows.append(row)
     return pd.DataFrame(rows)
+
+
+def energy_balance_table(study: Study) -> pd.DataFrame:
+    """Drop-weight campaigns: the weight's energy balance per sweep point (means over its
+    runs): input, into the specimen, rebound, dissipated in the specimen (% of the input),
+    and the largest closure error of the weight's account. Empty otherwise."""
+    d = study.done
+    if "weight_balance_error_pct" not in d or not d["weight_balance_error_pct"].notna().any():
+        return pd.DataFrame()
+    d = d[d["weight_balance_error_pct"].notna()]
+    keys = [c for c in study.group_columns if c in d.columns]
+    rows = []
+    for key, g in (d.groupby(keys, dropna=False, sort=True) if keys else [((), d)]):
+        key = key if isinstance(key, tuple) else (key,)
+        e = g["input_energy_mJ"].astype(float)
+
+        def pct(col):
+            return _g(float((100.0 * g[col].astype(float) / e).mean()), 3)
+        row = {k.split(".")[-1]: v for k, v in zip(keys, key)}
+        row.update({"runs": len(g), "input (mJ)": _g(float(e.mean()), 4),
+                    "into the specimen (%)": pct("weight_work_on_specimen_mJ"),
+                    "rebound (%)": pct("weight_rebound_energy_mJ"),
+                    "dissipated in the specimen (%)": pct("dissipated_energy_mJ"),
+                    "largest closure error (%)": _g(float(
+                        g["weight_balance_error_pct"].abs().max()), 2)})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+SILC_A_TEXT = ("On the SILC test A is the plateau of primary fracture: the ball never meets "
+               "the rod, so the progeny is not crushed as under a drop weight, and A comes "
+               "out far below the 50-80 % of laboratory drop-weight tests. The virtual "
+               "drop-weight tester (experiment: drop_weight, campaigns/dwt-quick.yaml) "
+               "crushes it against an anvil (docs/breakage.md).")
+
+
+def silc_jk(study: Study) -> bool:
+    """A JK fit made on SILC runs (where A means primary fracture only)."""
+    d = study.done
+    return ("jk_A_pct" in study.stats and bool(np.isfinite(
+        study.stats["jk_A_pct"].astype(float)).any()) and "experiment" in d
+        and bool((d["experiment"] == "silc").any()))
+
+
+ENERGY_TEXT = ("The weight's account per run: input (its kinetic energy at impact) + the "
+               "gravity work on it = rebound + its work on the specimen + its spring against "
+               "the anvil; the closure error is what that misses (docs/breakage.md).")
 
 
 def _html_table(df: pd.DataFrame, left=()) -> str:
@@ -269,9 +319,16 @@ def _html(study: Study, figures, skipped, fmt: str, repro=None, setup=()) -> str
         if not brk.empty:
             parts.append("<h2>Breakage parameters</h2>")
             parts.append("<p class='muted'>Fits over the campaign's runs (docs/breakage.md), "
-                         "± one standard error; columns jk_* and tavares_* of stats.csv."
+                         "± one standard error; columns jk_*, tavares_* and vp_* of stats.csv."
                          "</p>")
             parts.append(_html_table(brk, left=("model", "p1", "p2", "p3")))
+            if silc_jk(study):
+                parts.append(f"<p class='muted'>{e(SILC_A_TEXT)}</p>")
+        bal = energy_balance_table(study)
+        if not bal.empty:
+            parts.append("<h2>Energy balance of the drop weight</h2>")
+            parts.append(f"<p class='muted'>{e(ENERGY_TEXT)}</p>")
+            parts.append(_html_table(bal))
         if repro is not None and not repro.empty:
             parts.append("<h2>Reproduction of the thesis's numbers</h2>")
             parts.append(f"<p class='muted'>{e(REPRO_TEXT)} All columns: "
@@ -369,8 +426,14 @@ def _markdown(study: Study, figures, skipped, repro=None, setup=()) -> str:
         brk = breakage_table(study)
         if not brk.empty:
             out += ["## Breakage parameters", "", "Fits over the campaign's runs "
-                    "(docs/breakage.md), ± one standard error; columns jk_* and tavares_* "
+                    "(docs/breakage.md), ± one standard error; columns jk_*, tavares_* and vp_* "
                     "of [stats.csv](stats.csv).", "", _md_table(brk)]
+            if silc_jk(study):
+                out += [SILC_A_TEXT, ""]
+        bal = energy_balance_table(study)
+        if not bal.empty:
+            out += ["## Energy balance of the drop weight", "", ENERGY_TEXT, "",
+                    _md_table(bal)]
         if repro is not None and not repro.empty:
             out += ["## Reproduction of the thesis's numbers", "", REPRO_TEXT + " All "
                     "columns: [reproduction.csv](reproduction.csv).", "",

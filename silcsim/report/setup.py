@@ -111,11 +111,40 @@ def setup_rows(study, calibration=None) -> list[tuple[str, str]]:
         if impacts and impacts != "1":
             ball.append(f"up to {impacts} impacts")
         rows.append(("Ball", ", ".join(ball)))
+    elif exp in ("drop_weight", "target_impact"):
+        if exp == "drop_weight":
+            shape = _text(d, c + "ball.shape") or "sphere"
+            weight = [("flat-faced weight, face radius " if shape == "flat" else
+                       "spherical weight, radius ") + (_span(d, c + "ball.radius", "mm")
+                                                       or "?")]
+            for col, label, unit in ((c + "ball.mass", "mass", "g"),
+                                     ("impact_speed_m_per_s", "impact speed", "m/s"),
+                                     ("specific_input_energy_kWh_per_t", "Ecs", "kWh/t")):
+                sp = _span(d, col, unit)
+                if sp:
+                    weight.append(f"{label} {sp}")
+            rows.append(("Drop weight", ", ".join(weight)))
+        else:
+            thrown = [f"speed {_span(d, c + 'target.speed', 'm/s') or '?'}"]
+            spin = _span(d, c + "target.spin", "rad/ms")
+            if spin and spin != "0 rad/ms":
+                thrown.append(f"spin {spin}")
+            rows.append(("Thrown at the target", ", ".join(thrown)))
+        rows.append(("Anvil / target plate", ", ".join(x for x in (
+            "normal k = " + (_span(d, c + "anvil.stiffness_factor") or "?") + " x Yb x pi x r",
+            ("friction " + _span(d, c + "anvil.friction"))
+            if _span(d, c + "anvil.friction") else "friction as the material's") if x)))
     else:
         rows.append(("Platens", " ".join(x for x in (
             "speed", _span(d, c + "platens.speed", "m/s") or "?") if x)))
     stop = _text(d, c + "run.stop")
-    if stop == "adaptive":
+    if stop == "adaptive" and exp in ("drop_weight", "target_impact"):
+        rule = (f"adaptive: bonds no longer break (at most {_span(d, c + 'run.stop_rate_fraction')}"
+                f" x the peak rate over {_span(d, c + 'run.stop_rate_window', 'ms')}) and "
+                + ("the weight rebounded clear or came to rest" if exp == "drop_weight" else
+                   "nothing touched the plate for "
+                   + (_span(d, c + "run.stop_quiet_time", "ms") or "?")))
+    elif stop == "adaptive":
         rule = (f"adaptive: rod force below {_span(d, c + 'run.stop_force_fraction')} x peak "
                 f"and breaking rate at most {_span(d, c + 'run.stop_rate_fraction')} x its "
                 f"peak over {_span(d, c + 'run.stop_rate_window', 'ms')}")
