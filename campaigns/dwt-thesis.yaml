@@ -17,4 +17,4 @@ zip:
   specimen.length: [7.5 mm, 10 mm, 15 mm]
 repeats: 10
 output: results/dwt-thesis
-slurm: {time: "04:00:00", cpus_per_task: 2, mem: 4G}
+slurm: {time: auto, cpus_per_task: 4, mem: 8G, max_parallel: 100}

@@ -16,4 +16,4 @@ zip:
   specimen.length: [7.5 mm, 10 mm, 15 mm]
 repeats: 20
 output: results/target-impact-thesis
-slurm: {time: "02:00:00", cpus_per_task: 2, mem: 4G}
+slurm: {time: auto, cpus_per_task: 4, mem: 8G, max_parallel: 100}
