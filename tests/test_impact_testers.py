@@ -78,6 +78,30 @@ def test_a_sphere_rebounds_elastically_from_the_plate():
     assert abs(sim.particles.v[0, 0]) < 1e-9                 # a normal impact: no spin-up
 
 
+def test_a_rigid_specimen_rebounds_from_the_plate_with_its_energy():
+    # an unbreakable bonded pair thrown flat at the frictionless plate: the contact law
+    # has no damping, so the total energy is conserved and the centre of mass comes back
+    # at the impact speed less what went into the pair's own vibration
+    r, v = 0.5, 1.0
+    x = np.array([[-r, r + 0.01, 0.0], [r, r + 0.01, 0.0]])
+    mat = Material(Y, 0.25, cohesion=1e12, tan_angle=1.0, friction=0.0)
+    sim = Simulation(x, [r, r], density=RHO, bonds=np.array([[0, 1]]), materials=[mat],
+                     gravity=0.0, dt=2e-5, threads=1,
+                     velocities=np.array([[0.0, -v, 0.0]] * 2),
+                     rod=Rod(stiffness=0.5 * Y, bond_distance=-1.0, friction=0.0))
+    sim.run(3000)
+    P = sim.particles
+    assert np.all(P.x[:, 1] > r)                          # clear of the plate again
+    e = sim.total_energy()
+    assert np.ptp(e) < 1e-3 * e[0]                        # semi-implicit Euler: bounded
+    vcm = float(np.mean(P.v[:, 1]))
+    assert 0.9 * v < vcm < v * (1 + 1e-3)                 # restitution of the body ~ 1
+    # what the centre of mass did not get back is in the pair's own motion
+    ke_cm = 0.5 * float(P.m.sum()) * vcm ** 2
+    assert e[-1] - ke_cm == pytest.approx(0.5 * float(P.m.sum()) * v * v - ke_cm,
+                                          abs=1e-3 * e[0])
+
+
 def test_weight_on_a_bonded_pair_on_the_anvil_conserves_energy():
     # two equal spheres bonded side by side on the frictionless anvil, a free weight
     # dropped on them; unbreakable bonds, no damping: the total energy stays put
