@@ -174,16 +174,17 @@ def test_flat_drop_weight_crushes_the_bed_and_balances(tmp_path):
     assert row["anvil_peak_force_N"] > 1000.0
 
 
-def test_silc_refuses_a_flat_ball():
-    cfg = load_config("configs/demo.yaml", ["ball.shape=flat"])
-    with pytest.raises(Exception, match="ball.shape"):
-        run_job(cfg, "/nonexistent/never-written", progress=False)
-
-
-def test_drop_weight_needs_a_free_weight():
-    cfg = _cfg("drop_weight", **{"ball.mode": "kinematic"})
+def test_bad_tester_settings_are_one_line_config_errors():
+    with pytest.raises(ConfigError, match="ball.shape"):
+        load_config("configs/demo.yaml", ["ball.shape=flat"])
     with pytest.raises(ConfigError, match="ball.mode"):
-        run_job(cfg, "/nonexistent/never-written", progress=False)
+        _cfg("drop_weight", **{"ball.mode": "kinematic"})
+    with pytest.raises(ConfigError, match="impact speed"):
+        _cfg("drop_weight", **{"gravity": 0, "ball.specific_energy": "null"})
+    with pytest.raises(ConfigError, match="target.speed"):
+        _cfg("target_impact", **{"target.speed": "-3 m/s"})
+    with pytest.raises(ConfigError, match="ball.specific_energy"):
+        _cfg("drop_weight", **{"ball.specific_energy": "1 kWh"})     # not per mass
 
 
 def test_vogel_peukert_fit_recovers_known_parameters():

@@ -515,6 +515,19 @@ def _cross_checks(c: dict) -> None:
         if c["gravity"] == 0 and ball["drop_height"] > 0:
             raise ConfigError("gravity: is 0, so ball.drop_height gives no impact speed; "
                               "set gravity > 0 or ball.speed")
+    exp = c.get("experiment", "silc")
+    if exp == "drop_weight":
+        if ball["mode"] != "dynamic":
+            raise ConfigError("ball.mode: a drop weight is a free body; set ball.mode: "
+                              "dynamic for experiment: drop_weight")
+        if ball["specific_energy"] is None and ball["speed"] is None and (
+                c["gravity"] == 0 or ball["drop_height"] == 0):
+            raise ConfigError("ball.specific_energy: the weight has no impact speed (gravity "
+                              "or ball.drop_height is 0); give ball.specific_energy (e.g. 1 "
+                              "kWh/t), ball.speed or a drop height under gravity")
+    if ball["shape"] != "sphere" and exp != "drop_weight":
+        raise ConfigError(f"ball.shape: {ball['shape']} is for experiment: drop_weight; the "
+                          f"{exp} test's ball is a sphere")
 
 
 def resolve(raw) -> dict:
