@@ -61,12 +61,22 @@ EXPECTED = {
     "energy-quick": SILC_SINGLE | {"breakage_t10_vs_energy", "sweep_ball_drop_height",
                                    "energy_cdf_by_group"},
     "tavares-size-quick": SILC_SINGLE | SIZE,
+    "dwt-quick": SILC_SINGLE | {"breakage_t10_vs_energy", "sweep_ball_specific_energy",
+                                "energy_cdf_by_group"},
+    "target-impact-quick": SILC_SINGLE | SIZE | {"breakage_t10_vs_energy",
+                                                 "breakage_probability_vogel_peukert",
+                                                 "sweep_target_speed"},
+    "packers-quick": SILC_SINGLE | {"fig5.2_fracture_force_vs_resolution",
+                                    "fig5.3_energy_cdf_by_resolution",
+                                    "fig5.4_stiffness_vs_resolution"},
+    "packers-ucs-quick": {"fig3.11_calibration_fits"},
 }
 
 
 # the synthetic campaigns' breakage parameters (recovered from them below)
 JK_A, JK_B = 50.0, 1.5
 TAVARES_EINF, TAVARES_D0, TAVARES_PHI = 40.0, 5.0, 1.2
+VP_F, VP_WMIN = 10.0, 50.0          # Vogel-Peukert fMat (kg/(J m)), Wm,min (J/kg)
 
 
 def _measures(cfg: dict, repeat: int, rng) -> dict:
@@ -85,7 +95,16 @@ def _measures(cfg: dict, repeat: int, rng) -> dict:
     L = sc["length"] if sc["shape"] == "cylinder" else D
     d0 = float(np.cbrt(6.0 / np.pi * 0.6 * np.pi * D * D * L / 4.0))   # equivalent diameter
     ecs = b["mass"] * cfg["gravity"] * b["drop_height"] / 0.8 / 3600.0   # kWh/t
+    if cfg["experiment"] == "drop_weight" and b["specific_energy"]:
+        ecs = b["specific_energy"] / 3600.0
+    lfm = 0.3
+    if cfg["experiment"] == "target_impact":
+        W = 0.5 * cfg["target"]["speed"] ** 2                            # J/kg
+        ecs = W / 3600.0
+        S = 1.0 - np.exp(-VP_F * d0 * 1e-3 * max(W - VP_WMIN, 0.0))
+        lfm = 0.3 if rng.random() < S else 0.97
     breakage = {"initial_size_mm": d0, "specific_input_energy_kWh_per_t": ecs,
+                "largest_fragment_mass_fraction": lfm,
                 "t10_pct": JK_A * (1 - np.exp(-JK_B * ecs)) + rng.normal(0, 1.0),
                 "t10_resolved": True,
                 "specific_fracture_energy_J_per_kg": float(
@@ -117,7 +136,7 @@ def synthesize(campaign: Path, out: Path) -> Path:
         row = {k: (json.dumps(v) if isinstance(v, (list, dict)) else v)
                for k, v in row.items()}
         pq.write_table(pa.Table.from_pylist([row]), j.out_dir / "summary.parquet")
-        if j.config["experiment"] == "silc":
+        if j.config["experiment"] in ("silc", "drop_weight", "target_impact"):
             ts = timeseries(row["fracture_force_N"], seed=j.index)
             pq.write_table(pa.Table.from_pandas(ts, preserve_index=False),
                            j.out_dir / "timeseries.parquet")
@@ -180,3 +199,15 @@ def test_size_campaign_stats_carry_the_e50_size_fit(tmp_path):
     assert (st.stats["tavares_phi"] == f["phi"]).all() and f["n"] == 5
     # smaller specimens need more energy per mass (the synthetic E50 falls with size)
     assert per["E50_J_per_kg"].iloc[0] > per["E50_J_per_kg"].iloc[-1]
+
+
+def test_target_campaign_stats_carry_the_vogel_peukert_fit(tmp_path):
+    # outcomes drawn from S = 1 - exp(-fMat x (W - Wmin)): the fit per size recovers them
+    out = synthesize(ROOT / "campaigns" / "target-impact-quick.yaml", tmp_path / "res")
+    st = load_study(out).stats.drop_duplicates("vp_f_mat_kg_per_J_m")
+    assert len(st) == 2
+    for _, r in st.iterrows():
+        assert abs(r["vp_f_mat_kg_per_J_m"] - VP_F) < 3 * r["vp_f_mat_kg_per_J_m_se"]
+        # (Wm,min near a data level, where the likelihood has a kink: its SE can be tiny;
+        # the levels are 8-10 J/kg apart there)
+        assert abs(r["vp_W_min_J_per_kg"] - VP_WMIN) < max(3 * r["vp_W_min_J_per_kg_se"], 12.0)

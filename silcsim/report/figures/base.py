@@ -436,7 +436,9 @@ def select_studies(study: Study, experiments: pd.DataFrame | None = None) -> lis
         out.append("cracks")
     if _first(study, GRADE_KEYS):
         out.append("grade")
-    if experiments is not None and not match_experiments(study, experiments).empty:
+    # the shipped measurements are SILC tests: no comparison for the other testers
+    if exp == "silc" and experiments is not None and \
+            not match_experiments(study, experiments).empty:
         # a cohesion sweep of one specimen beside its measured force is the force
         # calibration (Fig 8.1); averaging its cohesions by size would mix them
         if _first(study, ["material.cohesion"]) and not _first(study, MODULUS_KEYS):
