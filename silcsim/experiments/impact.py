@@ -9,9 +9,10 @@ ball.shape: flat a flat-faced cylinder as the JK tester's) is a free rigid weigh
 under gravity that enters at its impact speed (ball.specific_energy, else drop_height /
 speed) just above the specimen, crushes it against the anvil, and meets the anvil too.
 Target impact: the specimen flies at target.speed (and target.spin) against the anvil
-plate. Both run until the spheres are quiet (run.stop_quiet_energy), or the cap, and
-write the SILC test's result files (the anvil's force is the rod_force_N channel: the
-DWT's load cell) plus the energy balance of the impact.
+plate. Both run until bonds no longer break and the weight has rebounded or come to rest
+(or, target: nothing touches the plate), or the cap (`quiet`), and write the SILC test's
+result files (the anvil's force is the rod_force_N channel: the DWT's load cell) plus
+the energy balance of the impact.
 """
 from __future__ import annotations
 
@@ -71,11 +72,17 @@ def weight_speed(cfg: dict, mass_g: float) -> float:
     return math.sqrt(2.0 * e * mass_g / cfg["ball"]["mass"])
 
 
-def _simulation(cfg, spec, rod, ball, velocities=None, angular=None, ke_ref=1.0):
+def _radii_and_step(cfg, spec) -> tuple[float, float, float]:
+    """(Rmin, Rmax, dt): the nominal radii and the time step they give (as the SILC test)."""
     m, run = cfg["material"], cfg["run"]
     rmin, rmax = nominal_radii(spec, cfg["specimen"])
-    dt = run["dt"] or time_step(m["density"], rmin, rmax, m["youngs_modulus"],
-                                run["dt_factor"])
+    return rmin, rmax, run["dt"] or time_step(m["density"], rmin, rmax, m["youngs_modulus"],
+                                              run["dt_factor"])
+
+
+def _simulation(cfg, spec, rod, ball, velocities=None, angular=None, ke_ref=1.0):
+    m, run = cfg["material"], cfg["run"]
+    rmin, rmax, dt = _radii_and_step(cfg, spec)
     mats = materials(cfg)
     sim = Simulation(spec.positions, spec.radii, density=m["density"], bonds=spec.bonds,
                      bond_material=spec.bond_material, materials=mats,
@@ -90,10 +97,8 @@ def _simulation(cfg, spec, rod, ball, velocities=None, angular=None, ke_ref=1.0)
 
 
 def build_drop_weight(cfg: dict, spec=None):
-    """A ready-to-run drop-weight Simulation, the specimen and the set-up facts."""
-    if cfg["ball"]["mode"] != "dynamic":
-        raise ConfigError("ball.mode: a drop weight is a free body; set ball.mode: dynamic "
-                          "for experiment: drop_weight")
+    """A ready-to-run drop-weight Simulation, the specimen and the set-up facts (the
+    weight's settings are checked when the config is read: config.loader)."""
     spec = on_anvil(load_specimen(cfg["specimen"]) if spec is None else spec)
     mass = specimen_mass(spec, cfg["material"]["density"])
     b = cfg["ball"]
@@ -111,11 +116,8 @@ def build_drop_weight(cfg: dict, spec=None):
     else:
         y0 = top + b["radius"] + b["gap"]
         travel = first_contact_travel(spec, y0, b["radius"])
-    rmin, rmax = nominal_radii(spec, cfg["specimen"])
-    dt0 = cfg["run"]["dt"] or time_step(cfg["material"]["density"], rmin, rmax,
-                                        cfg["material"]["youngs_modulus"],
-                                        cfg["run"]["dt_factor"])
-    centre = (0.0, y0 - travel + FLIGHT_MARGIN_STEPS * v0 * dt0, 0.0)
+    _, _, dt = _radii_and_step(cfg, spec)
+    centre = (0.0, y0 - travel + FLIGHT_MARGIN_STEPS * v0 * dt, 0.0)
     ball = Ball(radius=b["radius"], centre=centre,
                 stiffness=b["stiffness_factor"] * cfg["material"]["youngs_modulus"],
                 mode="dynamic", speed=v0, mass=b["mass"], ramp_steps=0,

@@ -105,9 +105,6 @@ def nominal_radii(spec: Specimen, spec_cfg: dict) -> tuple[float, float]:
 
 def build_silc(cfg: dict, spec: Specimen | None = None):
     """A ready-to-run Simulation and a dict of set-up facts."""
-    if cfg["ball"].get("shape", "sphere") != "sphere":
-        raise SilcsimError("ball.shape: the SILC test's ball is a sphere; a flat weight is "
-                           "for experiment: drop_weight")
     spec = load_specimen(cfg["specimen"]) if spec is None else spec
     m = cfg["material"]
     Y = m["youngs_modulus"]

@@ -50,6 +50,14 @@ def _size_classes(study: Study, done: pd.DataFrame):
                   for k, g in done.groupby(cols, dropna=False, sort=True)]
 
 
+def _class_figure(study: Study, done: pd.DataFrame):
+    """The set-up of a figure with one colour per size class: (size-class columns,
+    classes, figure, its axes, colours)."""
+    cols, classes = _size_classes(study, done)
+    fig, ax = _figure()
+    return cols, classes, fig, ax[0, 0], _colors(len(classes), ordered=True)
+
+
 def _class_stats(st: pd.DataFrame, cols: list, key: tuple):
     """The stats row of a size class (its fits), or None."""
     for col, v in zip(cols, key):
@@ -71,11 +79,8 @@ def has_jk(study: Study) -> bool:
 def fig_jk(study: Study, w: _Writer):
     """t10 against the specific input energy, one colour per size class, with the JK fit
     t10 = A (1 - exp(-b Ecs)) of that class."""
-    cols, classes = _size_classes(study, study.done)
+    cols, classes, fig, ax, colors = _class_figure(study, study.done)
     st = study.stats
-    fig, ax = _figure()
-    ax = ax[0, 0]
-    colors = _colors(len(classes), ordered=True)
     rows = []
     for i, (key, g) in enumerate(classes):
         c = colors[i % len(colors)]
@@ -370,12 +375,9 @@ def fig_vogel_peukert(study: Study, w: _Writer):
     from ...analysis.breakage import J_PER_KG_PER_KWH_PER_T, vogel_peukert_probability
     from ..aggregate import broken_flags
 
-    cols, classes = _size_classes(study, study.done[study.done["experiment"]
-                                                     == "target_impact"])
+    cols, classes, fig, ax, colors = _class_figure(
+        study, study.done[study.done["experiment"] == "target_impact"])
     st = study.stats
-    fig, ax = _figure()
-    ax = ax[0, 0]
-    colors = _colors(len(classes), ordered=True)
     rows = []
     for i, (key, g) in enumerate(classes):
         c = colors[i % len(colors)]
